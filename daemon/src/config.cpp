@@ -107,7 +107,9 @@ const Schema<DenoiseConfig>& DenoiseConfig::schema() {
           .field("order_p", &DenoiseConfig::order_p,
                  {.doc = "Linear-prediction order p.", .min = 1, .max = 8})
           .field("signal_bandwidth_hz", &DenoiseConfig::signal_bandwidth_hz,
-                 {.doc = "Band of the vibration to keep, Hz.", .positive = true})
+                 {.doc = "Band of the vibration to keep, Hz; 0 (default) keeps the whole band "
+                         "(stage 2 passes the signal through).",
+                  .min = 0})
           .field("signal_rms", &DenoiseConfig::signal_rms,
                  {.doc = "Expected signal RMS in that band, m/s^2.", .positive = true})
           .field("measurement_var", &DenoiseConfig::measurement_var,
@@ -121,6 +123,15 @@ const Schema<DenoiseConfig>& DenoiseConfig::schema() {
 const Schema<FusionConfig>& FusionConfig::schema() {
   static const auto s =
       Schema<FusionConfig>("fusion")
+          .field("method", &FusionConfig::method,
+                 {.doc = "joint: one estimator over both streams (default); two_stage: the "
+                         "paper's drift stage then denoiser (docs/fusion.md).",
+                  .choices = {"joint", "two_stage"}})
+          .field("lag_s", &FusionConfig::lag_s,
+                 {.doc = "joint: fixed output lag, s, a whole number of high-rate samples; 0 = "
+                         "causal. The lag buys the quartz's low-band noise (docs/fusion.md).",
+                  .min = 0,
+                  .max = 1})
           .field("drift", &FusionConfig::drift, {.doc = "Stage 1: drift estimation."})
           .field("denoise", &FusionConfig::denoise, {.doc = "Stage 2: denoising."});
   return s;
@@ -536,9 +547,15 @@ fusion::ChannelParams channel_params(const ChannelConfig& ch, double fs_high_hz)
   p.drift.faithful_q1 = d.faithful_q1;
   p.drift.process_noise_per_s = d.process_noise_per_s;
   p.drift.anchor_period_s = d.anchor_period_s;
-  const bool point =
-      d.observation == "point" || (d.observation == "auto" && d.method == "faithful");
-  p.drift.observation = point ? fusion::DriftObservation::point : fusion::DriftObservation::window;
+  p.method = ch.fusion.method == "two_stage" ? fusion::FusionMethod::two_stage
+                                             : fusion::FusionMethod::joint;
+  p.lag_s = ch.fusion.lag_s;
+  if (d.observation == "point" || (d.observation == "auto" && d.method == "faithful")) {
+    p.drift.observation = fusion::DriftObservation::point;
+  } else {
+    p.drift.observation = d.observation == "window" ? fusion::DriftObservation::window
+                                                    : fusion::DriftObservation::automatic;
+  }
   p.drift.observation_var = d.observation_var;
   p.drift.quartz_corner_hz = d.quartz_corner_hz;
   p.drift.quartz_order = d.quartz_order;

@@ -211,6 +211,7 @@ class MetricsBridge {
       m.drop_overlap = &add(dropped_, with("reason", "overlap"));
       m.drop_rejected = &add(dropped_, with("reason", "non_finite"));
       m.drop_unpaired = &add(dropped_, with("reason", "unpaired_low"));
+      m.drop_lag_gap = &add(dropped_, with("reason", "lag_gap"));
       m.gaps_high = &add(gaps_, with("stream", "high"));
       m.gaps_low = &add(gaps_, with("stream", "low"));
       m.gap_samples_high = &add(gap_samples_, with("stream", "high"));
@@ -254,6 +255,7 @@ class MetricsBridge {
       sync_counter(*m.drop_overlap, d(s.overlap));
       sync_counter(*m.drop_rejected, d(s.rejected));
       sync_counter(*m.drop_unpaired, d(s.unpaired));
+      sync_counter(*m.drop_lag_gap, d(s.lag_lost));
       sync_counter(*m.gaps_high, d(s.high_gaps));
       sync_counter(*m.gaps_low, d(s.low_gaps));
       sync_counter(*m.gap_samples_high, d(s.high_gap_samples));
@@ -312,7 +314,8 @@ class MetricsBridge {
     std::shared_ptr<ChannelStatus> status;
     prometheus::Gauge *drift, *drift_rate, *innovation, *rms, *peak, *degraded;
     prometheus::Counter *in_high, *in_low, *fused, *drop_overlap, *drop_rejected, *drop_unpaired,
-        *gaps_high, *gaps_low, *gap_samples_high, *gap_samples_low, *low_updates, *degraded_events;
+        *drop_lag_gap, *gaps_high, *gaps_low, *gap_samples_high, *gap_samples_low, *low_updates,
+        *degraded_events;
   };
   struct StreamMetrics {
     const acquisition::StreamQueue* queue;

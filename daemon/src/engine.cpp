@@ -133,11 +133,14 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
     out.count = r.count;
     out.flags = r.flags | (b.flags & (acquisition::kBlockGapBefore | acquisition::kBlockRestart |
                                       acquisition::kBlockClipped));
-    out.first_index = r.first_k2;
+    // A lagged channel emits the samples measured `lag` periods before this block's: they keep
+    // their own index and acquisition time, the lag is publish delay (docs/fusion.md).
+    const std::int64_t lag = ch.state->channel.lag_samples();
+    out.first_index = r.first_k2 - lag;
     // The block's samples[i] was acquired i periods after samples[0]; overlap dropped at the
     // front (r.skip) moves the fused block's first sample that many periods later.
     const double period_ns = ch.info.fs_hz > 0 ? 1e9 / ch.info.fs_hz : 0.0;
-    out.mono_time_ns = b.mono_time_ns + std::llround(period_ns * static_cast<double>(r.skip));
+    out.mono_time_ns = b.mono_time_ns + std::llround(period_ns * static_cast<double>(r.skip - lag));
     out.drift = cs.drift;
     out.drift_rate = cs.drift_rate;
     out.innovation_rms = cs.innovation_rms;
@@ -148,6 +151,7 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
     st.drift_rate.store(cs.drift_rate, kRelaxed);
     st.innovation_rms.store(cs.innovation_rms, kRelaxed);
     st.rejected.store(cs.rejected_samples, kRelaxed);
+    st.lag_lost.store(cs.lag_lost_samples, kRelaxed);
     st.low_updates.store(cs.low_updates, kRelaxed);
     bump(st.fused, r.count);
     // Delay from the acquisition of the last fused sample (when the block became available).

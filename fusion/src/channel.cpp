@@ -8,13 +8,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "joint.hpp"
 #include "vibfuse/fusion/stages.hpp"
 
 namespace vibfuse::fusion {
 namespace {
-
-/// Weight of the newest squared innovation in the exponential RMS window (~100 updates).
-constexpr double kInnovationAlpha = 0.01;
 
 const ChannelParams& validated(const ChannelParams& p) {
   if (!(p.fs2_hz > 0.0) || !std::isfinite(p.fs2_hz)) {
@@ -34,6 +32,11 @@ constexpr std::size_t kWindowRing = 512;
 
 bool uses_observation_var(DriftMethod m) {
   return m == DriftMethod::faithful || m == DriftMethod::local_poly;
+}
+
+/// The two-stage window observation (automatic means window there).
+bool observes_window(const DriftParams& d) {
+  return d.observation != DriftObservation::point && d.method != DriftMethod::none;
 }
 
 /// Window geometry for ratio r: half-width h (high-rate samples) and the quartz tap a.
@@ -66,7 +69,7 @@ WindowShape window_shape(int r) {
 /// Stage 1's parameters as it is built: in window mode its R is the windowed difference's.
 DriftParams stage1_params(const ChannelParams& p) {
   DriftParams d = p.drift;
-  if (d.observation != DriftObservation::window || !uses_observation_var(d.method)) return d;
+  if (!observes_window(d) || !uses_observation_var(d.method)) return d;
   // R1 = sigma1^2 + sigma2^2 is split with sigma2^2 = denoise.measurement_var; a tuned R1 below
   // that is read as all piezo (the share that averaging reduces), never as a negative sigma1^2.
   const double var2 = std::min(p.denoise.measurement_var, d.observation_var);
@@ -86,11 +89,16 @@ std::int64_t floor_mod(std::int64_t a, std::int64_t b) {
 }  // namespace
 
 Channel::Channel(const ChannelParams& params)
-    : params_(validated(params)),
-      stage1_(make_stage1(stage1_params(params), params.fs2_hz / params.ratio, params.ratio)),
-      stage2_(make_stage2(params.denoise, params.fs2_hz)) {
-  windowed_ = params.drift.observation == DriftObservation::window &&
-              params.drift.method != DriftMethod::none;
+    : params_(validated(params)), stage2_(make_stage2(params.denoise, params.fs2_hz)) {
+  // The joint estimator is built on the local-polynomial drift model; the other stage-1 designs
+  // are kept for comparison and always run in the two-stage structure.
+  if (params.method == FusionMethod::joint && params.drift.method == DriftMethod::local_poly) {
+    joint_ = std::make_unique<detail::Joint>(params);
+    return;
+  }
+  (void)detail::lag_samples(params);  // rejects a lag without the joint method
+  stage1_ = make_stage1(stage1_params(params), params.fs2_hz / params.ratio, params.ratio);
+  windowed_ = observes_window(params.drift);
   if (windowed_) {
     const WindowShape w = window_shape(params.ratio);
     half_ = w.half;
@@ -123,6 +131,10 @@ Channel::Channel(Channel&&) noexcept = default;
 Channel& Channel::operator=(Channel&&) noexcept = default;
 
 void Channel::update_low(std::int64_t k1, double x1, double x2_at_rk1) {
+  if (joint_) {
+    joint_->update_low(k1, x1);
+    return;
+  }
   if (!windowed_) {
     if (!std::isfinite(x1) || !std::isfinite(x2_at_rk1)) {
       ++stats_.rejected_samples;
@@ -245,18 +257,7 @@ void Channel::apply_update(std::int64_t k1, double dx) {
     ++stats_.rejected_samples;
     return;
   }
-  ++stats_.low_updates;
-  stats_.last_observation = dx;
-  const double innov = stage1_->last_innovation();
-  stats_.last_innovation = innov;
-  const double ms = stats_.low_updates == 1
-                        ? innov * innov
-                        : (1.0 - kInnovationAlpha) * stats_.innovation_rms * stats_.innovation_rms +
-                              kInnovationAlpha * innov * innov;
-  stats_.innovation_rms = std::sqrt(ms);
-  const std::int64_t k2 = k1 * params_.ratio;
-  stats_.drift = stage1_->drift_at(k2);
-  stats_.drift_rate = stage1_->drift_rate_at(k2);
+  detail::record_update(stats_, *stage1_, k1, dx, params_.ratio);
 }
 
 void Channel::process(std::int64_t first_k2, std::span<const double> x2, std::span<double> out) {
@@ -264,6 +265,14 @@ void Channel::process(std::int64_t first_k2, std::span<const double> x2, std::sp
     throw std::invalid_argument("fusion: process() needs out.size() == x2.size() (got " +
                                 std::to_string(out.size()) + " and " + std::to_string(x2.size()) +
                                 ")");
+  }
+  if (joint_) {
+    joint_->process(first_k2, x2, out);
+    // Every non-finite output was counted where it arose (a rejected input, or the lag line's
+    // start or a gap); stage 2 passes it through untouched.
+    const std::size_t missing = stage2_->run(out);
+    joint_->stats().high_samples += x2.size() - missing;
+    return;
   }
   if (windowed_) accumulate(first_k2, x2);  // before correct(): out may alias x2
   stage1_->correct(first_k2, x2, out);
@@ -276,7 +285,11 @@ void Channel::process(std::int64_t first_k2, std::span<const double> x2, std::sp
 }
 
 double Channel::drift_at(std::int64_t k2) const {
-  return stage1_->drift_at(k2);
+  return joint_ ? joint_->drift().drift_at(k2) : stage1_->drift_at(k2);
+}
+
+std::int64_t Channel::lag_samples() const {
+  return joint_ ? joint_->lag() : 0;
 }
 
 void Channel::reset_denoiser() {
@@ -284,7 +297,7 @@ void Channel::reset_denoiser() {
 }
 
 ChannelStats Channel::stats() const {
-  return stats_;
+  return joint_ ? joint_->stats() : stats_;
 }
 
 }  // namespace vibfuse::fusion

@@ -176,6 +176,7 @@ class LocalPolyDrift final : public Stage1 {
     p_ = pm;
     anchor_ = anchor;
     innov_ = innov;
+    innov_var_ = s;
     last_k1_ = k1;
     have_last_ = true;
     return true;
@@ -212,6 +213,7 @@ class LocalPolyDrift final : public Stage1 {
     return d / period_s_;
   }
   [[nodiscard]] double last_innovation() const override { return innov_; }
+  [[nodiscard]] double last_innovation_var() const override { return innov_var_; }
   [[nodiscard]] Eigen::MatrixXd covariance() const override { return p_; }
   [[nodiscard]] Eigen::VectorXd state() const override { return a_; }
 
@@ -261,7 +263,7 @@ class LocalPolyDrift final : public Stage1 {
   Vec a_;
   Mat p_;
   std::int64_t anchor_ = 0;
-  double innov_ = 0.0;
+  double innov_ = 0.0, innov_var_ = 0.0;
   std::int64_t last_k1_ = 0;
   bool have_last_ = false;
 };

@@ -101,6 +101,7 @@ TEST(Allocation, NoneAfterConstructionForEveryMethod) {
                     DenoiseMethod::full_covariance, DenoiseMethod::none}) {
       for (int order : {1, 4, 8}) {
         ChannelParams p;
+        p.method = FusionMethod::two_stage;
         p.ratio = 16;
         p.fs2_hz = 3200.0;
         p.drift.method = dm;
@@ -111,6 +112,26 @@ TEST(Allocation, NoneAfterConstructionForEveryMethod) {
         EXPECT_EQ(allocations_while_running(p), 0u)
             << "drift " << static_cast<int>(dm) << " denoise " << static_cast<int>(nm) << " order "
             << order;
+      }
+    }
+  }
+}
+
+TEST(Allocation, NoneAfterConstructionForTheJointMethod) {
+  // Causal and lagged, flat quartz (window observation) and modelled roll-off (point).
+  for (double corner_hz : {0.0, 50.0}) {
+    for (double lag_s : {0.0, 0.02}) {
+      for (int q : {1, 4}) {
+        ChannelParams p;
+        p.ratio = 16;
+        p.fs2_hz = 3200.0;
+        p.lag_s = lag_s;
+        p.drift.order_q = q;
+        p.drift.anchor_period_s = 0.5;
+        p.drift.quartz_corner_hz = corner_hz;
+        p.denoise.signal_bandwidth_hz = 400.0;
+        EXPECT_EQ(allocations_while_running(p), 0u)
+            << "corner " << corner_hz << " lag " << lag_s << " q " << q;
       }
     }
   }

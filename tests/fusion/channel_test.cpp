@@ -59,8 +59,13 @@ TEST(ChannelConstruction, RejectsEachBadParameterByName) {
   expect_rejected([](auto& p) { p.denoise.order_p = 0; }, "denoise.order_p");
   expect_rejected([](auto& p) { p.denoise.order_p = 9; }, "denoise.order_p");
   expect_rejected([](auto& p) { p.denoise.measurement_var = 0; }, "denoise.measurement_var");
-  expect_rejected([](auto& p) { p.denoise.signal_rms = -1; }, "denoise.signal_rms");
-  expect_rejected([](auto& p) { p.denoise.signal_bandwidth_hz = 0; },
+  expect_rejected(
+      [](auto& p) {
+        p.denoise.signal_bandwidth_hz = 1000;
+        p.denoise.signal_rms = -1;
+      },
+      "denoise.signal_rms");
+  expect_rejected([](auto& p) { p.denoise.signal_bandwidth_hz = -1; },
                   "denoise.signal_bandwidth_hz");
   expect_rejected([](auto& p) { p.denoise.signal_bandwidth_hz = 20000; },
                   "denoise.signal_bandwidth_hz");
@@ -70,11 +75,21 @@ TEST(ChannelConstruction, RejectsEachBadParameterByName) {
         p.denoise.faithful_process_var = 0;
       },
       "denoise.faithful_process_var");
+  expect_rejected([](auto& p) { p.lag_s = -0.01; }, "lag_s");
+  expect_rejected([](auto& p) { p.lag_s = 1.0 / 51200.0; }, "lag_s");  // half a sample
+  expect_rejected([](auto& p) { p.lag_s = 2.0; }, "lag_s");            // longer than 1 s
+  expect_rejected(
+      [](auto& p) {
+        p.method = FusionMethod::two_stage;
+        p.lag_s = 0.01;
+      },
+      "lag_s");
   EXPECT_NO_THROW(Channel{ChannelParams{}});
 }
 
 TEST(ChannelInput, NonFiniteLowRateInputIsCountedAndIgnored) {
   ChannelParams p;
+  p.method = FusionMethod::two_stage;
   p.drift.observation = DriftObservation::point;  // x2_at_rk1 is used only in point mode
   Channel c{p};
   for (int k = 0; k < 20; ++k) c.update_low(k, 0.0, 0.01 * k);

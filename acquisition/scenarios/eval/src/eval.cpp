@@ -2,6 +2,8 @@
 
 #include "vibfuse/scenarios/eval.hpp"
 
+#include "vibfuse/fusion/stages.hpp"
+
 #include <Eigen/Dense>
 #include <unsupported/Eigen/FFT>
 
@@ -31,6 +33,10 @@ std::string method_name(Method m) {
       return "faithful";
     case Method::vibfuse:
       return "vibfuse";
+    case Method::vibfuse_lag:
+      return "vibfuse_lag";
+    case Method::two_stage:
+      return "two_stage";
     case Method::complementary:
       return "complementary";
     case Method::highpass:
@@ -42,8 +48,8 @@ std::string method_name(Method m) {
 }
 
 std::vector<Method> all_methods() {
-  return {Method::faithful, Method::vibfuse, Method::complementary, Method::highpass,
-          Method::sensor1};
+  return {Method::faithful,      Method::vibfuse,  Method::vibfuse_lag, Method::two_stage,
+          Method::complementary, Method::highpass, Method::sensor1};
 }
 
 fusion::ChannelParams method_params(Method m, const ScenarioInfo& info) {
@@ -75,6 +81,8 @@ fusion::ChannelParams method_params(Method m, const ScenarioInfo& info) {
       }
       break;
     case Method::vibfuse:
+    case Method::vibfuse_lag:
+    case Method::two_stage:
     case Method::complementary:
       // Production defaults except what the scenario knows: its band and its noise variances.
       p.denoise.signal_bandwidth_hz = info.band_hz;
@@ -82,6 +90,9 @@ fusion::ChannelParams method_params(Method m, const ScenarioInfo& info) {
       p.drift.quartz_corner_hz = info.quartz_corner_hz;  // the quartz's own roll-off, if any
       p.denoise.measurement_var = var2;
       if (m == Method::complementary) p.drift.method = fusion::DriftMethod::complementary;
+      if (m == Method::two_stage) p.method = fusion::FusionMethod::two_stage;
+      // 20 ms, rounded to whole samples at the scenario's rate.
+      if (m == Method::vibfuse_lag) p.lag_s = std::round(0.02 * info.fs2_hz) / info.fs2_hz;
       break;
     case Method::highpass:
       // Complementary stage 1 fed with x1 = 0: its drift estimate is the 0.5 Hz low-pass of x2,
@@ -104,7 +115,12 @@ Trace run_method(Method m, const ScenarioSpec& spec_in,
   t.info = sc->info();
   const int r = t.info.ratio;
   const auto ru = static_cast<std::size_t>(r);
-  const auto n = static_cast<std::size_t>(std::llround(t.info.duration_s * t.info.fs2_hz));
+  const fusion::ChannelParams p = params ? *params : method_params(m, t.info);
+  // A lagged method runs `lag` samples longer; its first `lag` outputs (the lag line filling)
+  // are dropped below, so the trace covers exactly the requested duration of fused samples.
+  const std::size_t lag =
+      m == Method::sensor1 ? 0 : static_cast<std::size_t>(fusion::Channel(p).lag_samples());
+  const auto n = static_cast<std::size_t>(std::llround(t.info.duration_s * t.info.fs2_hz)) + lag;
   if (n < 2 * ru) throw std::invalid_argument("run_method: duration shorter than two low periods");
   t.output.assign(n, 0.0);
   t.truth.assign(n, 0.0);
@@ -135,12 +151,12 @@ Trace run_method(Method m, const ScenarioSpec& spec_in,
     return t;
   }
 
-  const fusion::ChannelParams p = params ? *params : method_params(m, t.info);
   if (p.ratio != r || p.fs2_hz != t.info.fs2_hz) {
     throw std::invalid_argument("run_method: channel rates differ from the scenario's");
   }
   fusion::Channel ch(p);
   t.drift_estimate.assign(n, 0.0);
+  std::vector<double> out_buf(ru);
   for (std::size_t k1 = 0; k1 < x1.size(); ++k1) {
     const std::size_t k2 = k1 * ru;
     const double x1v = m == Method::highpass ? 0.0 : x1[k1];
@@ -149,8 +165,18 @@ Trace run_method(Method m, const ScenarioSpec& spec_in,
     for (std::size_t i = 0; i < len; ++i) {
       t.drift_estimate[k2 + i] = ch.drift_at(static_cast<std::int64_t>(k2 + i));
     }
-    ch.process(static_cast<std::int64_t>(k2), std::span<const double>(t.x2).subspan(k2, len),
-               std::span(t.output).subspan(k2, len));
+    std::span<double> out = std::span(out_buf).first(len);
+    ch.process(static_cast<std::int64_t>(k2), std::span<const double>(t.x2).subspan(k2, len), out);
+    // out[i] is the fused sample of index k2 - lag + i.
+    for (std::size_t i = 0; i < len; ++i) {
+      if (k2 + i >= lag) t.output[k2 + i - lag] = out[i];
+    }
+  }
+  if (lag > 0) {
+    const auto drop = static_cast<std::ptrdiff_t>(lag);
+    for (auto* v : {&t.output, &t.truth, &t.x2, &t.true_drift, &t.drift_estimate}) {
+      v->erase(v->begin(), v->begin() + drop);
+    }
   }
 
   if (p.drift.method == fusion::DriftMethod::faithful && !t.info.drift_poly.empty()) {
@@ -214,6 +240,37 @@ int xcorr_argmax_lag(std::span<const double> y, std::span<const double> x, int m
     }
   }
   return best;
+}
+
+std::vector<double> welch_psd(std::span<const double> x, double fs_hz, std::size_t nfft) {
+  if (nfft < 2 || nfft % 2 != 0 || x.size() < nfft) {
+    throw std::invalid_argument("welch_psd: nfft must be even, >= 2 and <= the record length");
+  }
+  std::vector<double> win(nfft);
+  double w2 = 0.0;
+  for (std::size_t i = 0; i < nfft; ++i) {
+    win[i] = 0.5 * (1.0 - std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(nfft)));
+    w2 += win[i] * win[i];
+  }
+  std::vector<double> psd(nfft / 2 + 1, 0.0), seg(nfft);
+  std::vector<std::complex<double>> spec;
+  Eigen::FFT<double> fft;
+  std::size_t segments = 0;
+  for (std::size_t start = 0; start + nfft <= x.size(); start += nfft / 2) {
+    double mean = 0.0;
+    for (std::size_t i = 0; i < nfft; ++i) mean += x[start + i];
+    mean /= static_cast<double>(nfft);
+    for (std::size_t i = 0; i < nfft; ++i) seg[i] = (x[start + i] - mean) * win[i];
+    fft.fwd(spec, seg);
+    for (std::size_t k = 0; k <= nfft / 2; ++k) psd[k] += std::norm(spec[k]);
+    ++segments;
+  }
+  // One-sided: doubled except at DC and Nyquist; scaled by fs sum(w^2) for unit^2/Hz.
+  const double scale = 1.0 / (static_cast<double>(segments) * fs_hz * w2);
+  for (std::size_t k = 0; k <= nfft / 2; ++k) {
+    psd[k] *= scale * (k == 0 || k == nfft / 2 ? 1.0 : 2.0);
+  }
+  return psd;
 }
 
 double band_power(std::span<const double> x, double fs_hz, double f_hi_hz) {
@@ -303,18 +360,32 @@ ResponsePoint measure_response(const fusion::ChannelParams& params, double freq_
   const std::size_t n = settle + fit;
   const double w = kTwoPi * freq_hz / fs2;
   fusion::Channel ch(params);
+  const auto lag = static_cast<std::size_t>(ch.lag_samples());
+  // The quartz sees the sine through its own roll-off, when the channel models one.
+  fusion::SosCascade quartz;
+  const auto& d = params.drift;
+  if (d.quartz_corner_hz > 0.0) {
+    quartz = fusion::SosCascade(
+        fusion::butterworth_lowpass(d.quartz_order, d.quartz_corner_hz, fs2), d.quartz_order / 2);
+    quartz.prime(0.0);
+  }
   std::vector<double> x2(r), out(r), tail(fit);
-  for (std::size_t k2 = 0; k2 < n; k2 += r) {
+  double x1 = 0.0;
+  for (std::size_t k2 = 0; k2 < n + lag; k2 += r) {
     for (std::size_t i = 0; i < r; ++i) {
       const double k = static_cast<double>(k2 + i);
       const double ts = k / fs2;
-      x2[i] = std::sin(w * k) + drive.drift_lin * ts +
+      const double v = std::sin(w * k);
+      x2[i] = v + drive.drift_lin * ts +
               drive.drift_exp_c1 * (1.0 - std::exp(-ts / drive.drift_exp_t_s));
+      const double q = quartz.empty() ? v : quartz.step(v);
+      if (i == 0) x1 = q;
     }
-    ch.update_low(static_cast<std::int64_t>(k2 / r), std::sin(w * static_cast<double>(k2)), x2[0]);
+    ch.update_low(static_cast<std::int64_t>(k2 / r), x1, x2[0]);
     ch.process(static_cast<std::int64_t>(k2), x2, out);
     for (std::size_t i = 0; i < r; ++i) {
-      const std::size_t k = k2 + i;
+      if (k2 + i < lag) continue;
+      const std::size_t k = k2 + i - lag;  // the index out[i] belongs to
       if (k >= settle && k < n) tail[k - settle] = out[i];
     }
   }

@@ -59,7 +59,8 @@ struct DriftConfig {
   double faithful_q1 = 1e-13;
   double process_noise_per_s = 1e-6;
   double anchor_period_s = 10.0;
-  /// "auto": `point` for faithful (eq. 3, as published), `window` otherwise (docs/fusion.md).
+  /// "auto": `point` for faithful (eq. 3, as published); otherwise the fusion core's choice
+  /// (joint: point of the modelled quartz response when quartz_corner_hz is set, else window).
   std::string observation = "auto";
   double observation_var = 1.01e-2;
   double quartz_corner_hz = 0.0;
@@ -75,7 +76,7 @@ struct DriftConfig {
 struct DenoiseConfig {
   std::string method = "steady_state";
   int order_p = 2;
-  double signal_bandwidth_hz = 1000.0;
+  double signal_bandwidth_hz = 0.0;  ///< 0: the whole band (no band limit)
   double signal_rms = 1.0;
   double measurement_var = 1e-2;
   double faithful_process_var = 1e-8;
@@ -85,6 +86,8 @@ struct DenoiseConfig {
 
 /// The fusion settings block of a channel. Plain data.
 struct FusionConfig {
+  std::string method = "joint";  ///< joint (production) or two_stage (the paper's structure)
+  double lag_s = 0.0;            ///< joint: fixed output lag, s (0 = causal)
   DriftConfig drift;
   DenoiseConfig denoise;
   static const config::Schema<FusionConfig>& schema();

@@ -34,6 +34,7 @@ struct ChannelStatus {
   std::atomic<std::uint64_t> low_in{0};     ///< low-rate samples received
   std::atomic<std::uint64_t> fused{0};      ///< samples fused and output
   std::atomic<std::uint64_t> rejected{0};   ///< non-finite inputs rejected by the filter
+  std::atomic<std::uint64_t> lag_lost{0};   ///< lagged samples lost at a piezo gap (fusion)
   std::atomic<std::uint64_t> overlap{0};    ///< samples dropped: index went backwards
   std::atomic<std::uint64_t> unpaired{0};   ///< low samples whose partner was lost
   std::atomic<std::uint64_t> high_gaps{0};

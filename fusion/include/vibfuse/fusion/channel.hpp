@@ -14,6 +14,18 @@
 
 namespace vibfuse::fusion {
 
+/// The structure of the estimator (docs/fusion.md, "Joint fusion").
+enum class FusionMethod {
+  /// Production: one estimator over both streams. The local-polynomial drift model and the
+  /// piezo's low-band noise are estimated together from the quartz-piezo difference; with a lag
+  /// (ChannelParams::lag_s) the low-band noise of the piezo is replaced by the optimal
+  /// combination of both sensors' noise, as a fixed-lag smoother. Stage 2 runs after it.
+  /// Needs drift.method local_poly; the other drift designs run two_stage.
+  joint,
+  /// The paper's structure: stage 1 corrects the drift only, stage 2 smooths the piezo.
+  two_stage,
+};
+
 /// Which stage-1 (drift estimation) design runs.
 enum class DriftMethod {
   faithful,       ///< the paper's absolute-time polynomial [c_q..c_1], random walk (eqs. 3-10)
@@ -41,6 +53,10 @@ enum class DriftObservation {
   /// still cancels (to fourth order in f/fs1) while the piezo noise is averaged, not aliased.
   /// The update for k1 is applied once x2 up to r k1 + r/2 and x1(k1 + 1) have arrived.
   window,
+  /// The default: joint observes the point sample of the modelled quartz response when
+  /// drift.quartz_corner_hz is set (exact cancellation, little aliasing behind the roll-off)
+  /// and the window otherwise; two_stage observes the window.
+  automatic,
 };
 
 /// Stage-1 parameters. Units: acceleration in the stream's unit (SI m/s^2 in the daemon), time in
@@ -54,7 +70,7 @@ struct DriftParams {
   double process_noise_per_s = 1e-6;
   /// local_poly: local-time normalisation and re-anchoring period, s.
   double anchor_period_s = 10.0;
-  DriftObservation observation = DriftObservation::window;
+  DriftObservation observation = DriftObservation::automatic;
   /// Variance of the point difference, R1 = sigma1^2 + sigma2^2, unit^2 (eq. 23). In window mode
   /// the variance of the windowed difference is derived from it and sigma2^2 =
   /// denoise.measurement_var (an R1 below that is taken as all piezo noise).
@@ -76,7 +92,9 @@ struct DenoiseParams {
   DenoiseMethod method = DenoiseMethod::steady_state;
   int order_p = 2;  ///< linear-prediction order p, 1..8
   /// Production: the band of the vibration to keep, Hz; Q is derived from it (docs/fusion.md).
-  double signal_bandwidth_hz = 1000.0;
+  /// 0 (the default) keeps the whole analysis band: stage 2 then passes the signal through
+  /// untouched, so nothing is bent below fs2/2 that the user did not ask to have bent.
+  double signal_bandwidth_hz = 0.0;
   /// Production: expected RMS of the signal in that band (unit), used with the bandwidth for Q.
   double signal_rms = 1.0;
   /// Measurement noise variance of the drift-free high-rate samples, unit^2.
@@ -89,6 +107,10 @@ struct DenoiseParams {
 struct ChannelParams {
   double fs2_hz = 25600.0;  ///< high-rate sample rate, Hz
   int ratio = 128;          ///< r = fs2 / fs1, integer >= 1
+  FusionMethod method = FusionMethod::joint;
+  /// joint: fixed lag of the output, s; 0 = causal. Must be a whole number of high-rate
+  /// samples. A fused sample keeps the index of its measurement: the lag is publish delay.
+  double lag_s = 0.0;
   DriftParams drift;
   DenoiseParams denoise;
 };
@@ -103,10 +125,16 @@ struct ChannelStats {
   double innovation_rms = 0.0;         ///< RMS of stage-1 innovations (exponential window), unit
   double last_innovation = 0.0;        ///< latest stage-1 innovation, unit
   double last_observation = 0.0;       ///< latest dx fed to stage 1 (point or window), unit
+  /// joint with a lag: samples still in the lag line when a gap in the piezo stream arrived
+  /// and whose place fell before the next output block (at most the lag per gap)
+  std::uint64_t lag_lost_samples = 0;
 };
 
 class Stage1;
 class Stage2;
+namespace detail {
+class Joint;
+}
 
 /// Runs stage 1 and stage 2 for one high-rate/low-rate pair. Not thread-safe: one owner thread.
 /// Construction validates every parameter and throws std::invalid_argument with a clear message.
@@ -128,7 +156,13 @@ class Channel {
   /// Corrects and denoises high-rate samples first_k2 .. first_k2 + x2.size() - 1 into `out`
   /// (same size; may alias x2). Uses the latest drift estimate (causal, eqs. 8-10).
   /// A non-finite input is rejected, counted, and its output is NaN; filter state is untouched.
+  /// With a lag L = lag_samples() (joint), out[i] is the fused sample of index
+  /// first_k2 - L + i: each sample leaves L samples after it arrived. Indices before the first
+  /// sample, or inside a gap, come out as NaN (not counted as rejected).
   void process(std::int64_t first_k2, std::span<const double> x2, std::span<double> out);
+
+  /// The output lag, high-rate samples (0 = causal).
+  [[nodiscard]] std::int64_t lag_samples() const;
 
   /// Drift estimate at high-rate index k2, unit.
   [[nodiscard]] double drift_at(std::int64_t k2) const;
@@ -147,6 +181,7 @@ class Channel {
   double sum_segment(const double* x, std::size_t n);
 
   ChannelParams params_;
+  std::unique_ptr<detail::Joint> joint_;  ///< FusionMethod::joint: the channel's input side
   std::unique_ptr<Stage1> stage1_;
   std::unique_ptr<Stage2> stage2_;
   ChannelStats stats_;

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <span>
 
@@ -31,6 +32,11 @@ class Stage1 {
   [[nodiscard]] virtual double drift_rate_at(std::int64_t k2) const = 0;
   /// Innovation of the latest accepted update (dx minus its prediction), unit.
   [[nodiscard]] virtual double last_innovation() const = 0;
+  /// Predicted variance of that innovation, h P h' + R, unit^2 (NaN for designs without a
+  /// covariance). The joint estimator weighs the innovation's noise share with it.
+  [[nodiscard]] virtual double last_innovation_var() const {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   /// State covariance (diagnostics; allocates; empty for stages without one).
   [[nodiscard]] virtual Eigen::MatrixXd covariance() const { return {}; }
   /// State vector (diagnostics; allocates). faithful: [c_q .. c_1]; local_poly: [a_0 .. a_q]

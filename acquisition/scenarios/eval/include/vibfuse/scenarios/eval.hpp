@@ -18,7 +18,9 @@ namespace vibfuse::scenarios {
 /// The compared methods (docs/figures.md says exactly what each runs).
 enum class Method {
   faithful,       ///< the paper's stages 1 and 2 at the paper's parameters
-  vibfuse,        ///< production defaults, band and noise variances from the scenario
+  vibfuse,        ///< production defaults (joint, causal), band and noise from the scenario
+  vibfuse_lag,    ///< the same with fusion lag_s = 20 ms (the fixed-lag smoother)
+  two_stage,      ///< the previous production chain: local_poly stage 1 + stage 2
   complementary,  ///< complementary stage 1 (0.5 Hz, 2nd order) + the production stage 2
   highpass,       ///< the piezo alone through a 0.5 Hz 2nd-order high-pass
   sensor1,        ///< the quartz alone, linearly interpolated to the high rate (non-causal)
@@ -64,6 +66,8 @@ struct Figures {
 };
 
 /// Computes every figure of `t`; `lowband_hz` is the low-band edge (1 Hz in the paper).
+/// With a lagged method the trace starts `lag` samples late (run_method drops the lag line's
+/// start), so every vector holds only samples the method actually fused.
 [[nodiscard]] Figures figures(const Trace& t, double lowband_hz = 1.0);
 
 // Building blocks, exposed for tests.
@@ -75,6 +79,11 @@ struct Figures {
 /// against x gives L > 0), computed with an FFT (Eigen's kissfft backend).
 [[nodiscard]] int xcorr_argmax_lag(std::span<const double> y, std::span<const double> x,
                                    int max_lag);
+
+/// One-sided power spectral density of x, unit^2/Hz, by Welch's method (Hann windows of `nfft`
+/// samples, half overlap, mean removed); bin k is at k fs / nfft, k = 0 .. nfft/2.
+[[nodiscard]] std::vector<double> welch_psd(std::span<const double> x, double fs_hz,
+                                            std::size_t nfft);
 
 /// Power of x below f_hi_hz (bins 0 <= f < f_hi), from a Hann-windowed periodogram; arbitrary
 /// but consistent scale (only ratios are reported).
@@ -95,9 +104,12 @@ struct ResponsePoint {
   double delay_samples = 0.0;  ///< from the phase lag, wrapped into (-fs/(2f), fs/(2f)]
 };
 
-/// Drives a Channel with x2 = sin(2 pi f t) + drift(t) and x1 = sin(2 pi f t) at the low instants
-/// (no noise), discards `settle_s`, and fits the sine to the remaining output (at least
-/// max(fit_s, 5 periods)). drift(t) = drift_lin * t + drift_exp_c1 (1 - exp(-t / drift_exp_t_s)).
+/// Drives a Channel with x2 = sin(2 pi f t) + drift(t) and x1 = the quartz's view of
+/// sin(2 pi f t) at the low instants (through the modelled roll-off when
+/// params.drift.quartz_corner_hz is set; no noise), discards `settle_s`, and fits the sine to the
+/// remaining output at its own indices (a lagged channel's output is matched to the samples it
+/// belongs to; at least max(fit_s, 5 periods)).
+/// drift(t) = drift_lin * t + drift_exp_c1 (1 - exp(-t / drift_exp_t_s)).
 struct ResponseDrive {
   double settle_s = 10.0;
   double fit_s = 2.0;

@@ -1,0 +1,375 @@
+// The joint estimator (joint.hpp; docs/fusion.md, "Joint fusion").
+
+#include "joint.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace vibfuse::fusion::detail {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::min();
+/// Weight of the newest squared innovation in the exponential RMS window (~100 updates).
+constexpr double kInnovationAlpha = 0.01;
+/// Low-rate samples a late quartz sample can still meet its piezo partner within.
+constexpr std::size_t kLowRing = 512;
+/// Input samples ingested between two emissions, so the rings stay bounded for any block size.
+constexpr std::int64_t kPiece = 256;
+/// Longest lag accepted, s: beyond it a smoother has nothing left to gain (the quartz response
+/// has decayed) and the daemon's publish delay would be noticeable.
+constexpr double kMaxLagS = 1.0;
+/// Longest modelled quartz impulse response, samples (a 2nd-order corner at 1e-4 fs2 decays
+/// below 1e-9 of its peak well within this).
+constexpr std::size_t kMaxImpulse = 1U << 16;
+
+[[noreturn]] void bad(const std::string& what) {
+  throw std::invalid_argument("fusion: " + what);
+}
+
+std::int64_t floor_mod(std::int64_t a, std::int64_t b) {
+  const std::int64_t m = a % b;
+  return m < 0 ? m + b : m;
+}
+
+std::size_t pow2_at_least(std::size_t n) {
+  std::size_t m = 1;
+  while (m < n) m <<= 1;
+  return m;
+}
+
+/// Impulse response of the quartz-response model at fs2, until it has decayed below 1e-9 of
+/// its peak for two low-rate periods; {1} for a flat quartz.
+std::vector<double> impulse_response(SosCascade hq, std::int64_t r) {
+  if (hq.empty()) return {1.0};
+  std::vector<double> h;
+  double peak = 0.0;
+  std::int64_t quiet = 0;
+  for (std::size_t n = 0; n < kMaxImpulse && quiet < 2 * r; ++n) {
+    const double y = hq.step(n == 0 ? 1.0 : 0.0);
+    h.push_back(y);
+    peak = std::max(peak, std::abs(y));
+    quiet = std::abs(y) < 1e-9 * peak ? quiet + 1 : 0;
+  }
+  h.resize(h.size() - static_cast<std::size_t>(quiet));
+  return h;
+}
+
+SosCascade quartz_model(const ChannelParams& p) {
+  const DriftParams& d = p.drift;
+  if (d.quartz_corner_hz == 0.0) return {};
+  if (!(d.quartz_corner_hz > 0.0) || !(d.quartz_corner_hz < 0.5 * p.fs2_hz)) {
+    bad("drift.quartz_corner_hz must be 0 (flat) or in (0, " + std::to_string(0.5 * p.fs2_hz) +
+        ") Hz (got " + std::to_string(d.quartz_corner_hz) + ")");
+  }
+  if (d.quartz_order < 2 || d.quartz_order > 8 || d.quartz_order % 2 != 0) {
+    bad("drift.quartz_order must be even, 2..8 (got " + std::to_string(d.quartz_order) + ")");
+  }
+  return {butterworth_lowpass(d.quartz_order, d.quartz_corner_hz, p.fs2_hz), d.quartz_order / 2};
+}
+
+}  // namespace
+
+void record_update(ChannelStats& stats, const Stage1& s1, std::int64_t k1, double dx, int ratio) {
+  ++stats.low_updates;
+  stats.last_observation = dx;
+  const double innov = s1.last_innovation();
+  stats.last_innovation = innov;
+  const double ms = stats.low_updates == 1
+                        ? innov * innov
+                        : (1.0 - kInnovationAlpha) * stats.innovation_rms * stats.innovation_rms +
+                              kInnovationAlpha * innov * innov;
+  stats.innovation_rms = std::sqrt(ms);
+  const std::int64_t k2 = k1 * ratio;
+  stats.drift = s1.drift_at(k2);
+  stats.drift_rate = s1.drift_rate_at(k2);
+}
+
+std::int64_t lag_samples(const ChannelParams& p) {
+  if (!std::isfinite(p.lag_s) || p.lag_s < 0.0) {
+    bad("lag_s must be >= 0 s (got " + std::to_string(p.lag_s) + ")");
+  }
+  if (p.lag_s > kMaxLagS) {
+    bad("lag_s must be at most " + std::to_string(kMaxLagS) + " s (got " + std::to_string(p.lag_s) +
+        ")");
+  }
+  const double n = p.lag_s * p.fs2_hz;
+  const auto lag = std::llround(n);
+  if (std::abs(n - static_cast<double>(lag)) > 1e-6 * std::max(1.0, n)) {
+    bad("lag_s must be a whole number of high-rate samples (got " + std::to_string(p.lag_s) +
+        " s = " + std::to_string(n) + " samples at fs2 = " + std::to_string(p.fs2_hz) + " Hz)");
+  }
+  if (lag > 0 && (p.method != FusionMethod::joint || p.drift.method != DriftMethod::local_poly)) {
+    bad("lag_s > 0 needs method joint with drift.method local_poly");
+  }
+  return lag;
+}
+
+JointDesign design_joint(const ChannelParams& p, std::int64_t lag) {
+  if (p.drift.method != DriftMethod::local_poly) {
+    bad("method joint estimates the drift with drift.method local_poly");
+  }
+  const double var_obs = p.drift.observation_var;
+  const double var_meas = p.denoise.measurement_var;
+  if (!(var_obs > 0.0) || !std::isfinite(var_obs)) {
+    bad("drift.observation_var must be positive and finite (got " + std::to_string(var_obs) + ")");
+  }
+  if (!(var_meas > 0.0) || !std::isfinite(var_meas)) {
+    bad("denoise.measurement_var must be positive and finite (got " + std::to_string(var_meas) +
+        ")");
+  }
+  // sigma1^2 + sigma2^2 = observation_var, sigma2^2 = measurement_var (a smaller observation_var
+  // is read as all piezo noise, as in the two-stage window observation).
+  const double var2 = std::min(var_meas, var_obs);
+  const double var1 = var_obs - var2;
+  const SosCascade hq = quartz_model(p);
+  const std::int64_t r = p.ratio;
+
+  JointDesign d;
+  const DriftObservation obs = p.drift.observation;
+  d.point = obs == DriftObservation::point || (obs == DriftObservation::automatic && !hq.empty());
+  // Piezo-side weights c_i, i = -half .. half, summing to 1: a point sample, or the window of
+  // one low-rate period (even r: r + 1 samples, the end ones halved and shared).
+  std::vector<double> c;
+  if (d.point) {
+    c = {1.0};
+    d.t_rel = 0;
+  } else {
+    d.half = r / 2;
+    c.assign(static_cast<std::size_t>(2 * d.half + 1), 1.0 / static_cast<double>(r));
+    if (r % 2 == 0) c.front() = c.back() = 0.5 / static_cast<double>(r);
+    // The quartz filter [a, 1 - 2a, a] with the window's second moment (docs/fusion.md).
+    double m2 = 0.0;
+    for (std::int64_t i = -d.half; i <= d.half; ++i) {
+      m2 += c[static_cast<std::size_t>(i + d.half)] * static_cast<double>(i * i);
+    }
+    d.quartz_tap = m2 / (2.0 * static_cast<double>(r * r));
+    d.t_rel = r;  // the quartz sample k1 + 1
+  }
+  const std::vector<double> h = impulse_response(hq, r);
+  const auto nh = static_cast<std::int64_t>(h.size());
+  const std::int64_t j_min = -d.half - (nh - 1);
+  const std::int64_t j_max = d.half;
+  auto kappa = [&](std::int64_t j) {
+    double s = 0.0;
+    for (std::int64_t i = -d.half; i <= d.half; ++i) {
+      const std::int64_t n = i - j;
+      if (n >= 0 && n < nh) {
+        s += c[static_cast<std::size_t>(i + d.half)] * h[static_cast<std::size_t>(n)];
+      }
+    }
+    return s;
+  };
+  double sum_k2 = 0.0;
+  for (std::int64_t j = j_min; j <= j_max; ++j) sum_k2 += kappa(j) * kappa(j);
+  d.var_piezo = var2 * sum_k2;
+  const double a = d.quartz_tap;
+  d.var_quartz = d.point ? var1 : var1 * ((1.0 - 2.0 * a) * (1.0 - 2.0 * a) + 2.0 * a * a);
+  // Sample r k1 + j may use data up to r k1 + j + lag, and the observation is complete at
+  // r k1 + t_rel: only offsets j >= t_rel - lag can be corrected.
+  d.j_first = std::max(j_min, d.t_rel - lag);
+  // Only the point observation cancels the vibration exactly (aliases included); the window's
+  // mean and the 3-tap quartz filter differ by up to 20 % near fs1/2, and a flat quartz sees the
+  // vibration above fs1/2 aliased, which no window cancels. Subtracting a share of that residue
+  // would bend the signal, so the window observation corrects the drift only.
+  if (d.point) {
+    for (std::int64_t j = d.j_first; j <= j_max; ++j) d.noise_gain.push_back(var2 * kappa(j));
+  }
+  return d;
+}
+
+Joint::Joint(const ChannelParams& p)
+    : params_(p), r_(p.ratio), lag_(lag_samples(p)), hq_(quartz_model(p)) {
+  d_ = design_joint(p, lag_);
+  DriftParams dp = p.drift;
+  dp.observation_var = d_.observation_var();
+  drift_ = make_stage1(dp, p.fs2_hz / p.ratio, p.ratio);
+  const auto ring = pow2_at_least(static_cast<std::size_t>(lag_ + kPiece + 2 * r_ + 2));
+  mask_ = ring - 1;
+  raw_.assign(ring, kNaN);
+  filt_.assign(ring, kNaN);
+  acc_.assign(ring, 0.0);
+  low_mask_ = kLowRing - 1;
+  x1_val_.assign(kLowRing, 0.0);
+  p_val_.assign(kLowRing, 0.0);
+  x1_tag_.assign(kLowRing, kNone);
+  p_tag_.assign(kLowRing, kNone);
+}
+
+void Joint::update_low(std::int64_t k1, double x1) {
+  if (!std::isfinite(x1) || (have_x1_ && k1 <= newest_x1_)) {
+    ++stats_.rejected_samples;
+    return;
+  }
+  const std::size_t slot = static_cast<std::size_t>(k1) & low_mask_;
+  x1_val_[slot] = x1;
+  x1_tag_[slot] = k1;
+  newest_x1_ = k1;
+  have_x1_ = true;
+  observe_ready();
+}
+
+void Joint::mark_missing(std::int64_t from, std::int64_t to) {
+  from = std::max(from, to - static_cast<std::int64_t>(raw_.size()));
+  for (std::int64_t k = from; k < to; ++k) {
+    const std::size_t slot = static_cast<std::size_t>(k) & mask_;
+    raw_[slot] = kNaN;
+    filt_[slot] = kNaN;
+    acc_[slot] = 0.0;
+  }
+}
+
+void Joint::restart(std::int64_t first_k2) {
+  if (have_high_) {
+    // The index went backwards: a new sample clock. What was pending is lost; the low-rate
+    // pairing state belongs to the old clock.
+    stats_.lag_lost_samples += static_cast<std::uint64_t>(next_k2_ - next_emit_);
+    std::fill(x1_tag_.begin(), x1_tag_.end(), kNone);
+    std::fill(p_tag_.begin(), p_tag_.end(), kNone);
+    have_x1_ = have_p_ = false;
+    next_obs_ = 0;
+    DriftParams dp = params_.drift;
+    dp.observation_var = d_.observation_var();
+    drift_ = make_stage1(dp, params_.fs2_hz / params_.ratio, params_.ratio);
+  }
+  have_high_ = true;
+  mark_missing(first_k2 - lag_, first_k2);  // the lag line starts empty
+  next_emit_ = first_k2 - lag_;
+  next_k2_ = valid_from_ = first_k2;
+  hq_primed_ = false;
+  phase_ = floor_mod((d_.point ? 0 : d_.half) - first_k2, r_) + 1;
+}
+
+void Joint::jump(std::int64_t first_k2) {
+  // A gap: samples of the lag line whose place now falls before this block's output range are
+  // lost (counted); those after it still leave in order, the gap itself comes out as NaN.
+  const std::int64_t gap = first_k2 - next_k2_;
+  stats_.lag_lost_samples += static_cast<std::uint64_t>(std::min(gap, lag_));
+  mark_missing(std::max(next_k2_, first_k2 - lag_), first_k2);
+  next_emit_ = first_k2 - lag_;
+  next_k2_ = valid_from_ = first_k2;
+  hq_primed_ = false;
+  phase_ = floor_mod((d_.point ? 0 : d_.half) - first_k2, r_) + 1;
+}
+
+void Joint::process(std::int64_t first_k2, std::span<const double> x2, std::span<double> out) {
+  if (!have_high_ || first_k2 < next_k2_) {
+    restart(first_k2);
+  } else if (first_k2 > next_k2_) {
+    jump(first_k2);
+  }
+  out_ = out;
+  out_first_ = first_k2 - lag_;
+  const auto n = static_cast<std::int64_t>(x2.size());
+  for (std::int64_t i0 = 0; i0 < n; i0 += kPiece) {
+    const std::int64_t i1 = std::min(n, i0 + kPiece);
+    for (std::int64_t i = i0; i < i1; ++i) ingest(first_k2 + i, x2[static_cast<std::size_t>(i)]);
+    emit_until(next_k2_ - lag_);
+  }
+  out_ = {};
+}
+
+void Joint::ingest(std::int64_t k, double u) {
+  const std::size_t slot = static_cast<std::size_t>(k) & mask_;
+  raw_[slot] = u;
+  acc_[slot] = 0.0;
+  double y = u;
+  if (!std::isfinite(u)) {
+    ++stats_.rejected_samples;  // spoils the observation it falls in, not the filter state
+    y = kNaN;
+  } else if (!hq_.empty()) {
+    if (!hq_primed_) {  // steady state for this input: no transient after a gap
+      hq_.prime(u);
+      hq_primed_ = true;
+    }
+    y = hq_.step(u);
+  }
+  filt_[slot] = y;
+  next_k2_ = k + 1;
+  if (--phase_ != 0) return;
+  phase_ = r_;
+  // Observation point of k1: sample r k1 (point) or the window's last sample r k1 + h.
+  const std::int64_t k1 = (k - (d_.point ? 0 : d_.half)) / r_;
+  double p = y;
+  if (!d_.point) {
+    const std::int64_t from = k - 2 * d_.half;
+    if (from < valid_from_) return;  // the window started inside a gap
+    const bool even = r_ % 2 == 0;
+    double s = 0.0;
+    for (std::int64_t j = from; j <= k; ++j) {
+      const double w = even && (j == from || j == k) ? 0.5 : 1.0;
+      s += w * filt_[static_cast<std::size_t>(j) & mask_];
+    }
+    p = s / static_cast<double>(r_);
+  }
+  const std::size_t ls = static_cast<std::size_t>(k1) & low_mask_;
+  p_val_[ls] = p;
+  p_tag_[ls] = k1;
+  newest_p_ = k1;
+  have_p_ = true;
+  observe_ready();
+}
+
+void Joint::observe_ready() {
+  if (!have_x1_ || !have_p_) return;
+  const std::int64_t mq = d_.point ? 0 : 1;  // quartz neighbours the observation needs
+  const std::int64_t last = std::min(newest_x1_ - mq, newest_p_);
+  const std::int64_t oldest =
+      std::max(newest_x1_, newest_p_) - static_cast<std::int64_t>(kLowRing) + 2;
+  next_obs_ = std::max(next_obs_, oldest);
+  const auto at = [this](std::int64_t j) { return static_cast<std::size_t>(j) & low_mask_; };
+  const double a = d_.quartz_tap;
+  for (; next_obs_ <= last; ++next_obs_) {
+    const std::int64_t k = next_obs_;
+    if (p_tag_[at(k)] != k || x1_tag_[at(k)] != k) continue;  // a gap: nothing to observe
+    double q = x1_val_[at(k)];
+    if (!d_.point) {
+      if (x1_tag_[at(k - 1)] != k - 1 || x1_tag_[at(k + 1)] != k + 1) continue;
+      q = a * x1_val_[at(k - 1)] + (1.0 - 2.0 * a) * q + a * x1_val_[at(k + 1)];
+    }
+    // Samples that may not see this observation (more than the lag before it) leave first.
+    emit_until(r_ * k + d_.t_rel - lag_);
+    apply(k, p_val_[at(k)] - q);
+  }
+}
+
+void Joint::apply(std::int64_t k1, double o) {
+  if (!drift_->update(k1, o)) {
+    ++stats_.rejected_samples;
+    return;
+  }
+  record_update(stats_, *drift_, k1, o, params_.ratio);
+  const double s = drift_->last_innovation_var();
+  if (d_.noise_gain.empty() || !(s > 0.0)) return;
+  const double scale = drift_->last_innovation() / s;
+  const std::int64_t base = r_ * k1 + d_.j_first;
+  const std::int64_t lo = std::max({next_emit_, valid_from_, base});
+  const std::int64_t hi =
+      std::min(base + static_cast<std::int64_t>(d_.noise_gain.size()), next_k2_);
+  for (std::int64_t k = lo; k < hi; ++k) {
+    acc_[static_cast<std::size_t>(k) & mask_] +=
+        d_.noise_gain[static_cast<std::size_t>(k - base)] * scale;
+  }
+}
+
+void Joint::emit_until(std::int64_t end) {
+  if (out_.empty()) return;
+  end = std::min(end, next_k2_ - lag_);
+  while (next_emit_ < end) {
+    const std::size_t slot = static_cast<std::size_t>(next_emit_) & mask_;
+    const std::size_t run =
+        std::min(static_cast<std::size_t>(end - next_emit_), raw_.size() - slot);
+    const std::span<double> o =
+        out_.subspan(static_cast<std::size_t>(next_emit_ - out_first_), run);
+    std::copy_n(raw_.data() + slot, run, o.data());
+    drift_->correct(next_emit_, o, o);
+    const double* acc = acc_.data() + slot;
+    for (std::size_t t = 0; t < run; ++t) o[t] -= acc[t];
+    next_emit_ += static_cast<std::int64_t>(run);
+  }
+}
+
+}  // namespace vibfuse::fusion::detail
