@@ -1,6 +1,6 @@
 # A mine gateway: one slow mill measured at the drive end in three axes. Piezo at 25.6 kHz,
 # quartz at 200 Hz (r = 128), exponential thermal drift (docs/scenarios.md, scenario `mine`).
-# Production fusion settings: local polynomial stage 1, steady-state stage 2.
+# Production fusion settings: the joint method with a 20 ms lag, the whole band kept.
 # On real hardware replace the simulated source by a modbus or can source (docs/config.md).
 sources:
   - name: mill1-sim
@@ -26,25 +26,32 @@ channels:
     labels: {site: north-pit, machine: mill1, point: drive-end, axis: x}
     max_low_delay_s: 0.5     # Modbus quartz readings may come in late batches
     fusion:
-      # The quartz rolls off at 50 Hz (2nd order); modelling that on the piezo keeps the shaft
-      # lines out of the drift estimate (docs/fusion.md, "Stage-1 observation").
-      drift: {method: local_poly, order_q: 2, process_noise_per_s: 1.0e-6, anchor_period_s: 10,
-              quartz_corner_hz: 50, quartz_order: 2}
-      denoise: {method: steady_state, order_p: 2, signal_bandwidth_hz: 5000}
+      # Joint fusion with a 20 ms lag: below the quartz corner the fused noise is the optimal
+      # combination of both sensors' (docs/fusion.md, "Joint fusion"). The quartz rolls off at
+      # 50 Hz (2nd order); the model of that response makes the quartz-piezo difference cancel
+      # the vibration exactly. Noise: sigma1 = 3 mm/s^2, sigma2 = 30 mm/s^2.
+      method: joint
+      lag_s: 0.02
+      drift: {quartz_corner_hz: 50, quartz_order: 2, observation_var: 9.09e-4}
+      denoise: {measurement_var: 9.0e-4}
   - name: mill1-de-y
     high: de-y-piezo
     low: de-y-quartz
     ratio: 128
     labels: {site: north-pit, machine: mill1, point: drive-end, axis: y}
     fusion:
-      drift: {method: local_poly, order_q: 2, quartz_corner_hz: 50}
+      lag_s: 0.02
+      drift: {quartz_corner_hz: 50, observation_var: 9.09e-4}
+      denoise: {measurement_var: 9.0e-4}
   - name: mill1-de-z
     high: de-z-piezo
     low: de-z-quartz
     ratio: 128
     labels: {site: north-pit, machine: mill1, point: drive-end, axis: z}
     fusion:
-      drift: {method: local_poly, order_q: 2, quartz_corner_hz: 50}
+      lag_s: 0.02
+      drift: {quartz_corner_hz: 50, observation_var: 9.09e-4}
+      denoise: {measurement_var: 9.0e-4}
 outputs:
   metrics: {listen: 127.0.0.1:9787, window_s: 1.0}
 logging: {level: info, journal: auto}

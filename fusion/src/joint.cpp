@@ -151,6 +151,7 @@ JointDesign design_joint(const ChannelParams& p, std::int64_t lag) {
   }
   const std::vector<double> h = impulse_response(hq, r);
   const auto nh = static_cast<std::int64_t>(h.size());
+  d.settle = hq.empty() ? 0 : nh;
   const std::int64_t j_min = -d.half - (nh - 1);
   const std::int64_t j_max = d.half;
   auto kappa = [&](std::int64_t j) {
@@ -293,10 +294,12 @@ void Joint::ingest(std::int64_t k, double u) {
   phase_ = r_;
   // Observation point of k1: sample r k1 (point) or the window's last sample r k1 + h.
   const std::int64_t k1 = (k - (d_.point ? 0 : d_.half)) / r_;
+  // Nothing is observed while the quartz model settles after a (re)start, or from a window
+  // that started inside a gap.
+  const std::int64_t from = k - 2 * d_.half;
+  if (from < valid_from_ + d_.settle) return;
   double p = y;
   if (!d_.point) {
-    const std::int64_t from = k - 2 * d_.half;
-    if (from < valid_from_) return;  // the window started inside a gap
     const bool even = r_ % 2 == 0;
     double s = 0.0;
     for (std::int64_t j = from; j <= k; ++j) {

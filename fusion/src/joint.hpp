@@ -33,10 +33,13 @@ void record_update(ChannelStats& stats, const Stage1& s1, std::int64_t k1, doubl
 /// The observation geometry and noise kernel of the joint estimator, computed once from the
 /// parameters. Plain data, exposed for tests.
 struct JointDesign {
-  bool point = true;         ///< point sample of Hq u (a modelled quartz roll-off) or window
-  std::int64_t half = 0;     ///< window: half-width h, high-rate samples
-  double quartz_tap = 0.0;   ///< window: a of the quartz filter [a, 1 - 2a, a]
-  std::int64_t t_rel = 0;    ///< the observation of k1 is complete at sample r k1 + t_rel
+  bool point = true;        ///< point sample of Hq u (a modelled quartz roll-off) or window
+  std::int64_t half = 0;    ///< window: half-width h, high-rate samples
+  double quartz_tap = 0.0;  ///< window: a of the quartz filter [a, 1 - 2a, a]
+  std::int64_t t_rel = 0;   ///< the observation of k1 is complete at sample r k1 + t_rel
+  /// Samples the quartz model needs after a (re)start before its output is trusted: its
+  /// impulse response length (the start assumes a constant past, which a vibration is not).
+  std::int64_t settle = 0;
   std::int64_t j_first = 0;  ///< first offset j (from r k1) the lag lets an innovation correct
   /// s2 kappa(j) for j = j_first .. j_first + size - 1, unit^2; empty when nothing is reachable
   std::vector<double> noise_gain;

@@ -116,8 +116,8 @@ Trace run_method(Method m, const ScenarioSpec& spec_in,
   const int r = t.info.ratio;
   const auto ru = static_cast<std::size_t>(r);
   const fusion::ChannelParams p = params ? *params : method_params(m, t.info);
-  // A lagged method runs `lag` samples longer; its first `lag` outputs (the lag line filling)
-  // are dropped below, so the trace covers exactly the requested duration of fused samples.
+  // A lagged method runs `lag` samples longer, so that the trace covers exactly the requested
+  // duration of fused samples.
   const std::size_t lag =
       m == Method::sensor1 ? 0 : static_cast<std::size_t>(fusion::Channel(p).lag_samples());
   const auto n = static_cast<std::size_t>(std::llround(t.info.duration_s * t.info.fs2_hz)) + lag;
@@ -172,12 +172,8 @@ Trace run_method(Method m, const ScenarioSpec& spec_in,
       if (k2 + i >= lag) t.output[k2 + i - lag] = out[i];
     }
   }
-  if (lag > 0) {
-    const auto drop = static_cast<std::ptrdiff_t>(lag);
-    for (auto* v : {&t.output, &t.truth, &t.x2, &t.true_drift, &t.drift_estimate}) {
-      v->erase(v->begin(), v->begin() + drop);
-    }
-  }
+  // The last `lag` samples were still in the lag line when the input ended.
+  for (auto* v : {&t.output, &t.truth, &t.x2, &t.true_drift, &t.drift_estimate}) v->resize(n - lag);
 
   if (p.drift.method == fusion::DriftMethod::faithful && !t.info.drift_poly.empty()) {
     // drift_at(k2) = sum_j c_j t^j: q samples determine c. Solve in t / T for conditioning.

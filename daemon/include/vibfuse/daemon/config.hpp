@@ -57,7 +57,7 @@ struct DriftConfig {
   std::string method = "local_poly";
   int order_q = 4;
   double faithful_q1 = 1e-13;
-  double process_noise_per_s = 1e-6;
+  double process_noise_per_s = 1e-15;
   double anchor_period_s = 10.0;
   /// "auto": `point` for faithful (eq. 3, as published); otherwise the fusion core's choice
   /// (joint: point of the modelled quartz response when quartz_corner_hz is set, else window).

@@ -67,7 +67,10 @@ struct DriftParams {
   /// faithful: Q1 diagonal entry (per low-rate step, in coefficient units); the paper uses 1e-13.
   double faithful_q1 = 1e-13;
   /// local_poly: white-noise intensity on the q-th derivative of the drift, in (unit/s^q)^2 per s.
-  double process_noise_per_s = 1e-6;
+  /// It sets the drift filter's bandwidth: below it the output noise is the quartz's alone, so
+  /// the default keeps it low (about 0.03 Hz on `mine`, docs/fusion.md); a polynomial of order q
+  /// follows a smooth thermal drift without it.
+  double process_noise_per_s = 1e-15;
   /// local_poly: local-time normalisation and re-anchoring period, s.
   double anchor_period_s = 10.0;
   DriftObservation observation = DriftObservation::automatic;

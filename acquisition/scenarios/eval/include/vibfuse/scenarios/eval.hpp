@@ -66,8 +66,7 @@ struct Figures {
 };
 
 /// Computes every figure of `t`; `lowband_hz` is the low-band edge (1 Hz in the paper).
-/// With a lagged method the trace starts `lag` samples late (run_method drops the lag line's
-/// start), so every vector holds only samples the method actually fused.
+/// A lagged method's trace holds exactly the samples it fused (run_method feeds `lag` more).
 [[nodiscard]] Figures figures(const Trace& t, double lowband_hz = 1.0);
 
 // Building blocks, exposed for tests.
