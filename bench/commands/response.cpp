@@ -42,14 +42,41 @@ int run(const std::vector<std::string>& args) {
   }
 
   std::vector<Chain> chains;
+  // Thermal drift of the `mine` scenario's shape, with a 60 s time constant so that it still
+  // moves during the measurement: 0.8 (1 - exp(-t / 60 s)).
+  sc::ResponseDrive thermal;
+  thermal.drift_exp_c1 = 0.8;
+  thermal.drift_exp_t_s = 60.0;
+  for (double fs2 : {25600.0, 51200.0}) {
+    Chain c;
+    c.name = fs2 == 25600.0 ? "vibfuse" : "vibfuse-51k";
+    c.settings =
+        "production defaults (ChannelParams{}: joint, causal, whole band), fs2 = " + num(fs2) +
+        " Hz, r = 128";
+    c.params.fs2_hz = fs2;
+    c.drive = thermal;
+    chains.push_back(c);
+  }
   {
     Chain c;
-    c.name = "vibfuse";
-    c.settings = "production defaults (ChannelParams{}), fs2 = 25600 Hz, r = 128";
-    // Thermal drift of the `mine` scenario's shape, with a 60 s time constant so that it still
-    // moves during the measurement: 0.8 (1 - exp(-t / 60 s)).
-    c.drive.drift_exp_c1 = 0.8;
-    c.drive.drift_exp_t_s = 60.0;
+    c.name = "vibfuse-lag";
+    c.settings =
+        "joint, lag_s = 0.02 (512 samples), quartz 2nd-order 50 Hz roll-off modelled, fs2 = "
+        "25600 Hz, r = 128 (the mine example)";
+    c.params.lag_s = 0.02;
+    c.params.drift.quartz_corner_hz = 50.0;
+    c.drive = thermal;
+    chains.push_back(c);
+  }
+  {
+    Chain c;
+    c.name = "two_stage-1k";
+    c.settings =
+        "the previous production chain: two_stage, signal_bandwidth_hz = 1000, fs2 = "
+        "25600 Hz, r = 128";
+    c.params.method = fu::FusionMethod::two_stage;
+    c.params.denoise.signal_bandwidth_hz = 1000.0;
+    c.drive = thermal;
     chains.push_back(c);
   }
   {
@@ -113,6 +140,8 @@ int run(const std::vector<std::string>& args) {
 
 const vibfuse::bench::Registrar reg{
     "response",
-    "gain and delay vs frequency of the production and faithful chains [--json --points N]", run};
+    "gain and delay vs frequency of the production (causal, lagged) and faithful chains "
+    "[--json --points N]",
+    run};
 
 }  // namespace

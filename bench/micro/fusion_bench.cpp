@@ -26,10 +26,14 @@ std::vector<double> signal(std::size_t n) {
   return v;
 }
 
+/// The two-stage chains (the paper's structure) as they were measured before the joint method:
+/// stage 2 with the 1 kHz band.
 ChannelParams params(DriftMethod dm, DenoiseMethod nm) {
   ChannelParams p;
+  p.method = FusionMethod::two_stage;
   p.fs2_hz = kFs2;
   p.ratio = kRatio;
+  p.denoise.signal_bandwidth_hz = 1000.0;
   p.drift.method = dm;
   if (dm == DriftMethod::faithful) p.drift.observation = DriftObservation::point;  // eq. 3
   p.drift.order_q = 4;
@@ -38,9 +42,20 @@ ChannelParams params(DriftMethod dm, DenoiseMethod nm) {
   return p;
 }
 
+/// The production joint chain on the `mine` sensors (quartz roll-off modelled, whole band):
+/// causal, or with a lag in seconds.
+ChannelParams joint_params(double lag_s) {
+  ChannelParams p;
+  p.fs2_hz = kFs2;
+  p.ratio = kRatio;
+  p.lag_s = lag_s;
+  p.drift.quartz_corner_hz = 50.0;
+  return p;
+}
+
 /// The whole chain: 8 low-rate updates and one 1024-sample process() per iteration.
-void chain(benchmark::State& state, DriftMethod dm, DenoiseMethod nm) {
-  Channel c(params(dm, nm));
+void run_chain(benchmark::State& state, const ChannelParams& p) {
+  Channel c(p);
   const auto x = signal(kBlock);
   std::vector<double> out(kBlock);
   std::int64_t k1 = 0;
@@ -53,6 +68,14 @@ void chain(benchmark::State& state, DriftMethod dm, DenoiseMethod nm) {
     benchmark::ClobberMemory();
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(kBlock));
+}
+
+void chain(benchmark::State& state, DriftMethod dm, DenoiseMethod nm) {
+  run_chain(state, params(dm, nm));
+}
+
+void joint(benchmark::State& state, double lag_s) {
+  run_chain(state, joint_params(lag_s));
 }
 
 /// Stage 1 alone: the low-rate updates plus the per-sample correction.
@@ -98,6 +121,8 @@ BENCHMARK_CAPTURE(stage2, full_covariance, DenoiseMethod::full_covariance)->Arg(
 BENCHMARK_CAPTURE(chain, faithful, DriftMethod::faithful, DenoiseMethod::faithful_window);
 BENCHMARK_CAPTURE(chain, production, DriftMethod::local_poly, DenoiseMethod::steady_state);
 BENCHMARK_CAPTURE(chain, complementary, DriftMethod::complementary, DenoiseMethod::steady_state);
+BENCHMARK_CAPTURE(joint, causal, 0.0);
+BENCHMARK_CAPTURE(joint, lag_20ms, 0.02);
 
 }  // namespace
 }  // namespace vibfuse::fusion

@@ -232,6 +232,7 @@ void Joint::restart(std::int64_t first_k2) {
     std::fill(p_tag_.begin(), p_tag_.end(), kNone);
     have_x1_ = have_p_ = false;
     next_obs_ = 0;
+    std::fill(acc_.begin(), acc_.end(), 0.0);
     DriftParams dp = params_.drift;
     dp.observation_var = d_.observation_var();
     drift_ = make_stage1(dp, params_.fs2_hz / params_.ratio, params_.ratio);
@@ -249,6 +250,9 @@ void Joint::jump(std::int64_t first_k2) {
   // lost (counted); those after it still leave in order, the gap itself comes out as NaN.
   const std::int64_t gap = first_k2 - next_k2_;
   stats_.lag_lost_samples += static_cast<std::uint64_t>(std::min(gap, lag_));
+  for (std::int64_t k = next_emit_; k < std::min(next_k2_, first_k2 - lag_); ++k) {
+    acc_[static_cast<std::size_t>(k) & mask_] = 0.0;  // never emitted: free the slots
+  }
   mark_missing(std::max(next_k2_, first_k2 - lag_), first_k2);
   next_emit_ = first_k2 - lag_;
   next_k2_ = valid_from_ = first_k2;
@@ -267,32 +271,47 @@ void Joint::process(std::int64_t first_k2, std::span<const double> x2, std::span
   const auto n = static_cast<std::int64_t>(x2.size());
   for (std::int64_t i0 = 0; i0 < n; i0 += kPiece) {
     const std::int64_t i1 = std::min(n, i0 + kPiece);
-    for (std::int64_t i = i0; i < i1; ++i) ingest(first_k2 + i, x2[static_cast<std::size_t>(i)]);
+    ingest(first_k2 + i0, x2.data() + i0, i1 - i0);
     emit_until(next_k2_ - lag_);
   }
   out_ = {};
 }
 
-void Joint::ingest(std::int64_t k, double u) {
-  const std::size_t slot = static_cast<std::size_t>(k) & mask_;
-  raw_[slot] = u;
-  acc_[slot] = 0.0;
-  double y = u;
-  if (!std::isfinite(u)) {
-    ++stats_.rejected_samples;  // spoils the observation it falls in, not the filter state
-    y = kNaN;
-  } else if (!hq_.empty()) {
-    if (!hq_primed_) {  // steady state for this input: no transient after a gap
-      hq_.prime(u);
-      hq_primed_ = true;
+void Joint::ingest(std::int64_t k0, const double* x, std::int64_t n) {
+  // Runs of samples up to the next observation point, so the per-sample loop carries no
+  // bookkeeping beyond the rings and the quartz model.
+  for (std::int64_t i = 0; i < n;) {
+    const std::int64_t run = std::min(n - i, phase_);
+    double y = 0.0;
+    for (std::int64_t t = i; t < i + run; ++t) {
+      const double u = x[t];
+      const std::size_t slot = static_cast<std::size_t>(k0 + t) & mask_;
+      raw_[slot] = u;
+      y = u;
+      if (!std::isfinite(u)) {
+        ++stats_.rejected_samples;  // spoils the observation it falls in, not the filter state
+        y = kNaN;
+      } else if (!hq_.empty()) {
+        if (!hq_primed_) {  // steady state for this input: no transient after a gap
+          hq_.prime(u);
+          hq_primed_ = true;
+        }
+        y = hq_.step(u);
+      }
+      if (!d_.point) filt_[slot] = y;
     }
-    y = hq_.step(u);
+    i += run;
+    phase_ -= run;
+    next_k2_ = k0 + i;
+    if (phase_ == 0) {
+      phase_ = r_;
+      observation_point(k0 + i - 1, y);
+    }
   }
-  filt_[slot] = y;
-  next_k2_ = k + 1;
-  if (--phase_ != 0) return;
-  phase_ = r_;
-  // Observation point of k1: sample r k1 (point) or the window's last sample r k1 + h.
+}
+
+void Joint::observation_point(std::int64_t k, double y) {
+  // Sample r k1 (point) or the window's last sample r k1 + h.
   const std::int64_t k1 = (k - (d_.point ? 0 : d_.half)) / r_;
   // Nothing is observed while the quartz model settles after a (re)start, or from a window
   // that started inside a gap.
@@ -301,12 +320,12 @@ void Joint::ingest(std::int64_t k, double u) {
   double p = y;
   if (!d_.point) {
     const bool even = r_ % 2 == 0;
-    double s = 0.0;
+    double sum = 0.0;
     for (std::int64_t j = from; j <= k; ++j) {
       const double w = even && (j == from || j == k) ? 0.5 : 1.0;
-      s += w * filt_[static_cast<std::size_t>(j) & mask_];
+      sum += w * filt_[static_cast<std::size_t>(j) & mask_];
     }
-    p = s / static_cast<double>(r_);
+    p = sum / static_cast<double>(r_);
   }
   const std::size_t ls = static_cast<std::size_t>(k1) & low_mask_;
   p_val_[ls] = p;
@@ -369,8 +388,12 @@ void Joint::emit_until(std::int64_t end) {
         out_.subspan(static_cast<std::size_t>(next_emit_ - out_first_), run);
     std::copy_n(raw_.data() + slot, run, o.data());
     drift_->correct(next_emit_, o, o);
-    const double* acc = acc_.data() + slot;
-    for (std::size_t t = 0; t < run; ++t) o[t] -= acc[t];
+    // Reading a correction frees its slot for the index that will reuse it.
+    double* acc = acc_.data() + slot;
+    for (std::size_t t = 0; t < run; ++t) {
+      o[t] -= acc[t];
+      acc[t] = 0.0;
+    }
     next_emit_ += static_cast<std::int64_t>(run);
   }
 }

@@ -78,7 +78,8 @@ class Joint {
   void restart(std::int64_t first_k2);
   void jump(std::int64_t first_k2);
   void mark_missing(std::int64_t from, std::int64_t to);
-  void ingest(std::int64_t k, double u);
+  void ingest(std::int64_t k0, const double* x, std::int64_t n);
+  void observation_point(std::int64_t k, double y);
   void observe_ready();
   void apply(std::int64_t k1, double o);
   void emit_until(std::int64_t end);
