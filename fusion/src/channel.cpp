@@ -94,6 +94,11 @@ Channel::Channel(const ChannelParams& params)
   // are kept for comparison and always run in the two-stage structure.
   if (params.method == FusionMethod::joint && params.drift.method == DriftMethod::local_poly) {
     joint_ = std::make_unique<detail::Joint>(params);
+    if (joint_->denoises()) {
+      DenoiseParams none;
+      none.method = DenoiseMethod::none;
+      stage2_ = make_stage2(none, params.fs2_hz);
+    }
     return;
   }
   (void)detail::lag_samples(params);  // rejects a lag without the joint method
@@ -293,6 +298,7 @@ std::int64_t Channel::lag_samples() const {
 }
 
 void Channel::reset_denoiser() {
+  if (joint_) joint_->reset_denoiser();
   stage2_->reset();
 }
 

@@ -188,6 +188,15 @@ Joint::Joint(const ChannelParams& p)
   DriftParams dp = p.drift;
   dp.observation_var = d_.observation_var();
   drift_ = make_stage1(dp, p.fs2_hz / p.ratio, p.ratio);
+  // A flat quartz measures the vibration itself in the band: with a band to keep, the denoiser
+  // takes the quartz samples too (quartz_aided.hpp). A modelled roll-off would need its states
+  // in the signal model; there the piezo-only stage 2 runs after the joint correction.
+  const double var1 =
+      p.drift.observation_var - std::min(p.denoise.measurement_var, p.drift.observation_var);
+  if (hq_.empty() && p.denoise.method == DenoiseMethod::steady_state &&
+      p.denoise.signal_bandwidth_hz > 0.0 && var1 > 0.0) {
+    denoiser_ = make_quartz_aided(p, var1);
+  }
   const auto ring = pow2_at_least(static_cast<std::size_t>(lag_ + kPiece + 2 * r_ + 2));
   mask_ = ring - 1;
   raw_.assign(ring, kNaN);
@@ -394,6 +403,8 @@ void Joint::emit_until(std::int64_t end) {
       o[t] -= acc[t];
       acc[t] = 0.0;
     }
+    if (denoiser_)
+      denoiser_->run(next_emit_, o, QuartzView{x1_val_.data(), x1_tag_.data(), low_mask_});
     next_emit_ += static_cast<std::int64_t>(run);
   }
 }

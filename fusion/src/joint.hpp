@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "vibfuse/fusion/channel.hpp"
+#include "vibfuse/fusion/quartz_aided.hpp"
 #include "vibfuse/fusion/sos.hpp"
 #include "vibfuse/fusion/stages.hpp"
 
@@ -73,6 +74,13 @@ class Joint {
   [[nodiscard]] ChannelStats& stats() { return stats_; }
   [[nodiscard]] const ChannelStats& stats() const { return stats_; }
   [[nodiscard]] const JointDesign& design() const { return d_; }
+  /// True when the joint estimator runs the band-limited denoiser itself (quartz-aided, for a
+  /// flat quartz and a configured band): the channel's stage 2 then passes through.
+  [[nodiscard]] bool denoises() const { return denoiser_ != nullptr; }
+  /// Restarts the band-limited denoiser (after a gap its history is stale).
+  void reset_denoiser() {
+    if (denoiser_) denoiser_->reset();
+  }
 
  private:
   void restart(std::int64_t first_k2);
@@ -87,6 +95,7 @@ class Joint {
   ChannelParams params_;
   JointDesign d_;
   std::unique_ptr<Stage1> drift_;
+  std::unique_ptr<QuartzAidedDenoiser> denoiser_;  ///< null unless denoises()
   ChannelStats stats_;
   std::int64_t r_ = 1;
   std::int64_t lag_ = 0;

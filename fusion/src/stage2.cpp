@@ -268,6 +268,8 @@ std::unique_ptr<Stage2> make_stage2(const DenoiseParams& p, double fs2_hz) {
   }
   // 0: the whole band is the signal's, so the design's answer is the identity.
   if (p.signal_bandwidth_hz == 0.0) return std::make_unique<NoDenoise>();
+  // 0: the whole band is the signal's, so the design's answer is the identity.
+  if (p.signal_bandwidth_hz == 0.0) return std::make_unique<NoDenoise>();
   require_positive(p.signal_bandwidth_hz, "denoise.signal_bandwidth_hz");
   require_positive(p.signal_rms, "denoise.signal_rms");
   if (p.signal_bandwidth_hz > 0.5 * fs2_hz) {

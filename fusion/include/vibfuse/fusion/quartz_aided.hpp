@@ -1,0 +1,58 @@
+#pragma once
+// The joint method's band-limited denoiser (docs/fusion.md, "Joint fusion: a band-limited
+// signal"): a model of the vibration as white noise through an 8th-order Butterworth low-pass at
+// the configured band, measured by the drift-corrected piezo every sample and by the quartz
+// every r-th sample, with periodic steady-state gains (period r) computed once by iterating the
+// Riccati recursion over one period until it repeats. Public for tests and benchmarks, like
+// stages.hpp; the daemon uses Channel only.
+
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include <Eigen/Core>
+
+#include "vibfuse/fusion/channel.hpp"
+
+namespace vibfuse::fusion::detail {
+
+/// Read access to the joint estimator's quartz ring: the sample of k1, or NaN when it has not
+/// arrived (or was lost). Plain view; valid while its Joint lives.
+struct QuartzView {
+  const double* value = nullptr;
+  const std::int64_t* tag = nullptr;
+  std::size_t mask = 0;
+  [[nodiscard]] double at(std::int64_t k1) const;
+};
+
+/// Filters the drift-corrected samples in place using the quartz where it was sampled. Not
+/// thread-safe: one owner. No allocation after construction.
+class QuartzAidedDenoiser {
+ public:
+  virtual ~QuartzAidedDenoiser() = default;
+  /// Filters data (indices first ..) in place; a non-finite sample stays NaN and leaves the
+  /// state untouched. Returns the number of non-finite samples.
+  virtual std::size_t run(std::int64_t first, std::span<double> data, const QuartzView& q) = 0;
+  /// Forgets the history (after a gap).
+  virtual void reset() = 0;
+  /// The periodic steady-state prior covariance at phase 0 (diagnostics; allocates).
+  [[nodiscard]] virtual Eigen::MatrixXd prior_at_phase0() const = 0;
+  /// Gains of phase j: piezo gain, and for j = 0 the quartz gain (diagnostics; allocates).
+  [[nodiscard]] virtual Eigen::VectorXd piezo_gain(int j) const = 0;
+  [[nodiscard]] virtual Eigen::VectorXd quartz_gain() const = 0;
+};
+
+/// The signal model it runs on: x(k+1) = F x(k) + w, w ~ N(0, Q), the vibration is x(0):
+/// white noise through an 8th-order analog Butterworth low-pass at p.signal_bandwidth_hz in
+/// phase-variable states, discretised exactly at fs2_hz, scaled to RMS p.signal_rms.
+struct SignalModel {
+  Eigen::MatrixXd f, q;
+};
+[[nodiscard]] SignalModel joint_signal_model(const DenoiseParams& p, double fs2_hz);
+
+/// Builds it for p.denoise (steady_state, a band > 0; signal_rms sets the model's RMS,
+/// measurement_var the piezo's noise) and quartz noise variance var1; throws
+/// std::invalid_argument as make_stage2 does.
+std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1);
+
+}  // namespace vibfuse::fusion::detail

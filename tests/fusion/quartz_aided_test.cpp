@@ -1,0 +1,141 @@
+// The joint method's quartz-aided denoiser: its periodic steady-state gains against the full
+// time-varying Kalman filter of the same model, and what the quartz buys.
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <Eigen/Dense>
+
+#include "vibfuse/fusion/quartz_aided.hpp"
+
+namespace vibfuse::fusion::detail {
+namespace {
+
+constexpr double kFs2 = 2000.0;
+constexpr int kRatio = 10;
+
+ChannelParams params() {
+  ChannelParams p;
+  p.fs2_hz = kFs2;
+  p.ratio = kRatio;
+  p.denoise.signal_bandwidth_hz = 20.0;
+  p.denoise.signal_rms = 1.0;
+  p.denoise.measurement_var = 1e-2;
+  return p;
+}
+
+struct Record {
+  std::vector<double> truth, piezo, x1_val;
+  std::vector<std::int64_t> x1_tag;
+};
+
+Record record(std::size_t n, double sigma1, double sigma2) {
+  Record rec;
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n1(0.0, sigma1), n2(0.0, sigma2);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> f(32), ph(32);
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    f[i] = 20.0 * (1.0 - u(rng));
+    ph[i] = 2.0 * std::numbers::pi * u(rng);
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    double v = 0.0;
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      v += std::sin(2.0 * std::numbers::pi * f[i] * static_cast<double>(k) / kFs2 + ph[i]);
+    }
+    v /= 4.0;  // RMS 1
+    rec.truth.push_back(v);
+    rec.piezo.push_back(v + n2(rng));
+    if (k % kRatio == 0) {
+      rec.x1_val.push_back(v + n1(rng));
+      rec.x1_tag.push_back(static_cast<std::int64_t>(k / kRatio));
+    }
+  }
+  return rec;
+}
+
+TEST(QuartzAided, PeriodicGainsEqualTheTimeVaryingFilterAfterConvergence) {
+  const ChannelParams p = params();
+  const double var1 = 1e-4, var2 = p.denoise.measurement_var;
+  auto den = make_quartz_aided(p, var1);
+  const std::size_t n = 40000;
+  const Record rec = record(n, std::sqrt(var1), std::sqrt(var2));
+  // The view expects a power-of-two ring indexed by k1; one large enough holds everything.
+  std::size_t ring = 1;
+  while (ring < rec.x1_val.size()) ring <<= 1;
+  std::vector<double> val(ring);
+  std::vector<std::int64_t> tag(ring, -1);
+  for (std::size_t i = 0; i < rec.x1_val.size(); ++i) {
+    val[i] = rec.x1_val[i];
+    tag[i] = rec.x1_tag[i];
+  }
+  const QuartzView view{val.data(), tag.data(), ring - 1};
+  std::vector<double> out = rec.piezo;
+  // In blocks of uneven size, so the phase is carried across calls.
+  for (std::size_t i = 0; i < n;) {
+    const std::size_t len = std::min<std::size_t>(n - i, 37 + i % 11);
+    den->run(static_cast<std::int64_t>(i), std::span(out).subspan(i, len), view);
+    i += len;
+  }
+
+  // The reference: the same model, covariance propagated every sample, from the same start
+  // (state at rest at the first sample).
+  const SignalModel m = joint_signal_model(p.denoise, kFs2);
+  Eigen::VectorXd s = Eigen::VectorXd::Unit(m.f.rows(), 0) * rec.piezo.front();
+  Eigen::MatrixXd pc = m.q;
+  for (int i = 0; i < 64; ++i) pc = m.f * pc * m.f.transpose() + m.q;
+  double max_diff_late = 0.0, se_out = 0.0, se_raw = 0.0;
+  for (std::size_t k = 1; k < n; ++k) {
+    s = m.f * s;
+    pc = m.f * pc * m.f.transpose() + m.q;
+    auto update = [&](double y, double r) {
+      const Eigen::VectorXd g = pc.col(0) / (pc(0, 0) + r);
+      s += g * (y - s(0));
+      pc -= g * pc.row(0);
+      pc = 0.5 * (pc + pc.transpose()).eval();
+    };
+    if (k % kRatio == 0) update(rec.x1_val[k / kRatio], var1);
+    update(rec.piezo[k], var2);
+    if (k >= n / 2) {
+      max_diff_late = std::max(max_diff_late, std::abs(out[k] - s(0)));
+      se_out += (out[k] - rec.truth[k]) * (out[k] - rec.truth[k]);
+      se_raw += (rec.piezo[k] - rec.truth[k]) * (rec.piezo[k] - rec.truth[k]);
+    }
+  }
+  std::printf("max |periodic - time-varying| over the second half: %.3e; RMSE %.4f (piezo %.4f)\n",
+              max_diff_late, std::sqrt(se_out / (n / 2)), std::sqrt(se_raw / (n / 2)));
+  EXPECT_LT(max_diff_late, 1e-9);
+  // And the estimate is far better than the raw piezo: the quartz carries the band.
+  EXPECT_LT(se_out, 0.25 * 0.25 * se_raw);
+}
+
+TEST(QuartzAided, AMissingQuartzSampleFallsBackToThePiezoForThatInstant) {
+  const ChannelParams p = params();
+  auto with = make_quartz_aided(p, 1e-4);
+  auto without = make_quartz_aided(p, 1e-4);
+  const Record rec = record(4000, 0.01, 0.1);
+  std::vector<double> val(512, 0.0);
+  std::vector<std::int64_t> tag(512, -1);
+  for (std::size_t i = 0; i < val.size(); ++i) {
+    val[i] = rec.x1_val[i];
+    tag[i] = rec.x1_tag[i];
+  }
+  std::vector<std::int64_t> none(512, -1);
+  std::vector<double> a = rec.piezo, b = rec.piezo;
+  with->run(0, std::span(a).first(4000), QuartzView{val.data(), tag.data(), 511});
+  without->run(0, std::span(b).first(4000), QuartzView{val.data(), none.data(), 511});
+  double se_a = 0.0, se_b = 0.0;
+  for (std::size_t k = 2000; k < 4000; ++k) {
+    ASSERT_TRUE(std::isfinite(b[k]));
+    se_a += (a[k] - rec.truth[k]) * (a[k] - rec.truth[k]);
+    se_b += (b[k] - rec.truth[k]) * (b[k] - rec.truth[k]);
+  }
+  EXPECT_LT(se_a, 0.5 * se_b);  // the quartz helps, and its absence breaks nothing
+}
+
+}  // namespace
+}  // namespace vibfuse::fusion::detail
