@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "vibfuse/fusion/quartz_aided.hpp"
 #include "vibfuse/scenarios/eval.hpp"
 
 namespace {
@@ -161,6 +162,23 @@ int run(const std::vector<std::string>& args) {
     auto spec = base;
     spec.band_hz = bands.front();
     used_duration = vibfuse::scenarios::Scenario::make(spec)->info().duration_s;
+  }
+  // Reference rows (docs/figures.md, "bounds"): the non-causal Wiener bound from the scenario's
+  // known spectra, and the causal error the joint denoiser's own model predicts for itself.
+  if (scenario == "paper-sec4") {
+    for (double band : bands) {
+      auto spec = base;
+      spec.band_hz = band;
+      const auto info = vibfuse::scenarios::Scenario::make(spec)->info();
+      rows.push_back(Row{"rmse", "bound_wiener", band, vibfuse::scenarios::wiener_bound_rmse(info),
+                         std::nullopt});
+      const auto p = vibfuse::scenarios::method_params(Method::vibfuse, info);
+      const double var1 = p.drift.observation_var - p.denoise.measurement_var;
+      rows.push_back(
+          Row{"rmse", "bound_causal_model", band,
+              std::sqrt(vibfuse::fusion::detail::make_quartz_aided(p, var1)->model_error_var()),
+              std::nullopt});
+    }
   }
 
   // The targets of the brief, checked here so a regression is visible in the bench output.

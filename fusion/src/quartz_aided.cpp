@@ -47,8 +47,10 @@ class QuartzAided final : public QuartzAidedDenoiser {
     Mat pp = q;
     for (int i = 0; i < 64; ++i) pp = f * pp * f.transpose() + q;  // a prior of the right scale
     bool done = false;
+    double post_sum = 0.0;
     for (long step = 0; step < kMaxSteps && !done; step += ratio) {
       const Mat start = pp;
+      post_sum = 0.0;
       for (int j = 0; j < ratio; ++j) {
         if (j == 0) {
           k0_alone_ = pp.col(0) / (pp(0, 0) + r2);
@@ -58,6 +60,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
         const Vec k = pp.col(0) / (pp(0, 0) + r2);
         k_[static_cast<std::size_t>(j)] = k;
         pp -= k * pp.row(0);
+        post_sum += pp(0, 0);
         const Mat next = f * pp * f.transpose() + q;
         pp = 0.5 * (next + next.transpose());
       }
@@ -69,6 +72,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
           "converge (check signal_bandwidth_hz, signal_rms, measurement_var)");
     }
     prior0_ = pp;
+    model_error_var_ = post_sum / ratio;
   }
 
   std::size_t run(std::int64_t first, std::span<double> data, const QuartzView& quartz) override {
@@ -112,6 +116,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
     return k_.at(static_cast<std::size_t>(j));
   }
   [[nodiscard]] Eigen::VectorXd quartz_gain() const override { return kq_; }
+  [[nodiscard]] double model_error_var() const override { return model_error_var_; }
 
  private:
   Mat f_;
@@ -119,6 +124,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
   std::vector<Vec> k_;  ///< piezo gain per phase (phase 0: after the quartz update)
   Vec kq_ = Vec::Zero(), k0_alone_ = Vec::Zero();
   Mat prior0_;
+  double model_error_var_ = 0.0;
   Vec s_ = Vec::Zero();
   bool primed_ = false;
 };

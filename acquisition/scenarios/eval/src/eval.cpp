@@ -269,6 +269,33 @@ std::vector<double> welch_psd(std::span<const double> x, double fs_hz, std::size
   return psd;
 }
 
+double wiener_bound_rmse(const ScenarioInfo& info, double signal_rms) {
+  const double band = info.band_hz;
+  const double ss = signal_rms * signal_rms / band;  // one-sided signal PSD on (0, band]
+  const double sp = 2.0 * info.noise2_std * info.noise2_std / info.fs2_hz;
+  const auto sos = info.quartz_corner_hz > 0.0
+                       ? fusion::butterworth_lowpass(2, info.quartz_corner_hz, info.fs2_hz)
+                       : std::array<fusion::Biquad, 4>{};
+  constexpr int kSteps = 20000;
+  double mse = 0.0;
+  for (int i = 0; i < kSteps; ++i) {
+    const double f = band * (i + 0.5) / kSteps;
+    double n = sp;
+    if (f < 0.5 * info.fs1_hz) {
+      double hq2 = 1.0;
+      if (info.quartz_corner_hz > 0.0) {
+        const std::complex<double> z = std::polar(1.0, -kTwoPi * f / info.fs2_hz);
+        const auto& b = sos[0];
+        hq2 = std::norm((b.b0 + b.b1 * z + b.b2 * z * z) / (1.0 + b.a1 * z + b.a2 * z * z));
+      }
+      const double sq = 2.0 * info.noise1_std * info.noise1_std / info.fs1_hz / hq2;
+      n = 1.0 / (1.0 / sp + 1.0 / sq);
+    }
+    mse += ss * n / (ss + n) * band / kSteps;
+  }
+  return std::sqrt(mse);
+}
+
 double band_power(std::span<const double> x, double fs_hz, double f_hi_hz) {
   const std::size_t n = x.size();
   const std::size_t m = next_pow2(n);

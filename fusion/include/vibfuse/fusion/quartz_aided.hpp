@@ -40,6 +40,10 @@ class QuartzAidedDenoiser {
   /// Gains of phase j: piezo gain, and for j = 0 the quartz gain (diagnostics; allocates).
   [[nodiscard]] virtual Eigen::VectorXd piezo_gain(int j) const = 0;
   [[nodiscard]] virtual Eigen::VectorXd quartz_gain() const = 0;
+  /// The mean over one period of the posterior error variance of the output, unit^2: the
+  /// causal estimator's own error if the signal were exactly its model (a causal bound for
+  /// that model, reported by `vibfuse-bench paper` as bound_causal_model).
+  [[nodiscard]] virtual double model_error_var() const = 0;
 };
 
 /// The signal model it runs on: x(k+1) = F x(k) + w, w ~ N(0, Q), the vibration is x(0):

@@ -79,6 +79,12 @@ struct Figures {
 [[nodiscard]] int xcorr_argmax_lag(std::span<const double> y, std::span<const double> x,
                                    int max_lag);
 
+/// The non-causal Wiener bound on the RMSE of any estimator of a signal of flat spectrum on
+/// (0, band] with the scenario's RMS (1 for paper-sec4) from both sensors, drift known: per bin
+/// the noise is the harmonic combination of the piezo's (2 s2^2 / fs2) and, below fs1/2, the
+/// quartz's (2 s1^2 / fs1, through its roll-off); MSE = int S N / (S + N) df over the band.
+[[nodiscard]] double wiener_bound_rmse(const ScenarioInfo& info, double signal_rms = 1.0);
+
 /// One-sided power spectral density of x, unit^2/Hz, by Welch's method (Hann windows of `nfft`
 /// samples, half overlap, mean removed); bin k is at k fs / nfft, k = 0 .. nfft/2.
 [[nodiscard]] std::vector<double> welch_psd(std::span<const double> x, double fs_hz,
