@@ -7,6 +7,7 @@
 
 #include "fake_source.hpp"
 #include "vibfuse/daemon/config.hpp"
+#include "vibfuse/fusion/channel.hpp"
 
 namespace vibfuse::daemon {
 namespace {
@@ -190,6 +191,47 @@ TEST(DaemonConfig, FractionalRatioLiteralIsATypeError) {
   EXPECT_EQ(d->mark.line, where(text, "128.5").line);
   EXPECT_EQ(d->mark.column, where(text, "128.5").column);
   EXPECT_NE(d->message.find("integer"), std::string::npos);
+}
+
+TEST(DaemonConfig, JointFusionSettingsMapOntoTheChannel) {
+  const std::string text = replace(kGood, "    labels: {machine: m1, point: de, axis: x}",
+                                   "    labels: {machine: m1, point: de, axis: x}\n"
+                                   "    fusion: {method: joint, lag_s: 0.02, drift: "
+                                   "{quartz_corner_hz: 50}}");
+  const auto r = load(text);
+  ASSERT_TRUE(r.cfg) << all(r);
+  const auto p = channel_params(r.cfg->channels[0], 25600.0);
+  EXPECT_EQ(p.method, fusion::FusionMethod::joint);
+  EXPECT_DOUBLE_EQ(p.lag_s, 0.02);
+  EXPECT_EQ(p.drift.observation, fusion::DriftObservation::automatic);
+  EXPECT_EQ(fusion::Channel(p).lag_samples(), 512);
+  const auto two = load(replace(text, "method: joint, lag_s: 0.02", "method: two_stage"));
+  ASSERT_TRUE(two.cfg) << all(two);
+  EXPECT_EQ(channel_params(two.cfg->channels[0], 25600.0).method, fusion::FusionMethod::two_stage);
+}
+
+TEST(DaemonConfig, BadLagIsReportedAtTheChannelsFusionKey) {
+  // 1e-5 s at 25.6 kHz is 0.256 samples: not a whole number; a lag needs the joint method.
+  for (const std::string& fusion :
+       {std::string("{lag_s: 0.00001}"), std::string("{method: two_stage, lag_s: 0.01}")}) {
+    const std::string text = replace(kGood, "    labels: {machine: m1, point: de, axis: x}",
+                                     "    labels: {machine: m1, point: de, axis: x}\n"
+                                     "    fusion: " +
+                                         fusion);
+    const auto r = load(text);
+    EXPECT_FALSE(r.cfg) << fusion;
+    const auto* d = find(r, "channels[0].fusion");
+    ASSERT_NE(d, nullptr) << all(r);
+    EXPECT_NE(d->message.find("lag_s"), std::string::npos) << d->message;
+    EXPECT_EQ(d->mark.line, where(text, "fusion: ").line);
+  }
+  // Out of the schema's range and an unknown method: the key itself.
+  const auto r = load(replace(kGood, "    labels: {machine: m1, point: de, axis: x}",
+                              "    labels: {machine: m1, point: de, axis: x}\n"
+                              "    fusion: {lag_s: 2, method: kalman}"));
+  EXPECT_FALSE(r.cfg);
+  EXPECT_NE(find(r, "channels[0].fusion.lag_s"), nullptr) << all(r);
+  EXPECT_NE(find(r, "channels[0].fusion.method"), nullptr) << all(r);
 }
 
 TEST(DaemonConfig, ChannelMustReferenceDeclaredStreams) {
