@@ -94,6 +94,17 @@ class Aligner {
       c_.low_gap_samples += static_cast<std::uint64_t>(k1 - next_low_);
     }
     have_low_ = true;
+    if (pairs_by_index(f)) {
+      // The fuser pairs by index itself (the joint method): hand every sample over at once.
+      for (std::size_t i = skip; i < x1.size(); ++i, ++k1) {
+        f.update_low(k1, x1[i], std::numeric_limits<double>::quiet_NaN());
+        ++c_.paired;
+        last_paired_k2_ = std::max(last_paired_k2_, k1 * r_);
+      }
+      c_.low_samples += x1.size() - skip;
+      next_low_ = k1;
+      return;
+    }
     for (std::size_t i = skip; i < x1.size(); ++i, ++k1) {
       const std::int64_t k2 = k1 * r_;
       if (have_high_ && k2 < next_high_) {
@@ -153,21 +164,25 @@ class Aligner {
       res.flags |= outputs::kFusedGapBefore;
       f.reset_denoiser();
     }
+    const std::size_t n = x2.size() - skip;
+    const std::int64_t end = k2 + static_cast<std::int64_t>(n);
+    std::size_t pos = 0;
+    if (pairs_by_index(f)) {
+      pos = n;  // no split: the fuser applies its low-rate updates where they belong
+      f.process(k2, x2.subspan(skip, n), out.subspan(skip, n));
+    }
     // Early low samples whose partner was in the gap can never be paired.
     while (pending_size_ > 0 && pending_[pending_head_].k1 * r_ < k2) {
       pop_pending();
       ++c_.unpaired;
     }
-    const std::size_t n = x2.size() - skip;
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = pos; i < n; ++i) {
       const std::int64_t k = k2 + static_cast<std::int64_t>(i);
       const std::size_t slot = static_cast<std::size_t>(k) & mask_;
       hist_tag_[slot] = k;
       hist_val_[slot] = x2[skip + i];
     }
-    std::size_t pos = 0;
-    const std::int64_t end = k2 + static_cast<std::int64_t>(n);
-    while (pending_size_ > 0 && pending_[pending_head_].k1 * r_ < end) {
+    while (pos < n && pending_size_ > 0 && pending_[pending_head_].k1 * r_ < end) {
       const Pending p = pending_[pending_head_];
       pop_pending();
       const auto at = static_cast<std::size_t>(p.k1 * r_ - k2);
@@ -200,6 +215,16 @@ class Aligner {
   }
 
   [[nodiscard]] bool degraded() const { return degraded_; }
+  /// True when `f` pairs the two streams by index itself (fusion::Channel with the joint
+  /// method): the aligner then only handles overlap, gaps, epochs and degraded mode, and hands
+  /// every block over whole, without keeping a history of its own.
+  static bool pairs_by_index(const Fuser& f) {
+    if constexpr (requires { f.pairs_by_index(); }) {
+      return f.pairs_by_index();
+    } else {
+      return false;
+    }
+  }
   [[nodiscard]] const AlignerCounters& counters() const { return c_; }
   [[nodiscard]] std::size_t pending() const { return pending_size_; }
   [[nodiscard]] int ratio() const { return r_; }
