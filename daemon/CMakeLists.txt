@@ -9,7 +9,7 @@ vibfuse_add_library(engine
   SOURCES src/config.cpp src/builtin_plugins.cpp src/engine.cpp
           src/daemon.cpp src/notify.cpp src/logging.cpp
   PUBLIC_DEPS vibfuse::config vibfuse::fusion vibfuse::acquisition vibfuse::outputs
-              vibfuse::metrics Threads::Threads spdlog::spdlog
+              vibfuse::metrics vibfuse::web Threads::Threads spdlog::spdlog
   PRIVATE_DEPS prometheus-cpp::core)
 target_compile_definitions(vibfuse_engine PRIVATE VIBFUSE_VERSION="${PROJECT_VERSION}")
 if(TARGET PkgConfig::SYSTEMD)

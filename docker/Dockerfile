@@ -23,9 +23,9 @@ RUN apt-get update -q \
 COPY --from=build /build/bin/vibfused /usr/bin/vibfused
 COPY docker/vibfused.yaml /etc/vibfuse/vibfused.yaml
 USER vibfuse
-# 9787 metrics, 7878 fused-waveform TCP stream, 7879 waveform/spectrum HTTP API. The container
+# 9787 HTTP (web UI, metrics, API, live view), 7878 fused-waveform TCP stream. The container
 # listens on all interfaces (docker/vibfused.yaml) so Prometheus in the compose network can
 # scrape it; the host publishes them on loopback only (compose.yaml).
-EXPOSE 9787 7878 7879
+EXPOSE 9787 7878
 ENTRYPOINT ["/usr/bin/vibfused"]
 CMD ["--config", "/etc/vibfuse/vibfused.yaml"]

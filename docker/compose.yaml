@@ -1,7 +1,7 @@
 # vibfused on simulated sensors plus a Prometheus scraping it.
 #   docker compose -f docker/compose.yaml up --build
-# Prometheus UI: http://127.0.0.1:9090 ; vibfused metrics: http://127.0.0.1:9787/metrics ;
-# waveforms: tcp://127.0.0.1:7878 (vibfuse-tap), http://127.0.0.1:7879 (docs/streaming.md)
+# Prometheus UI: http://127.0.0.1:9090 ; vibfused web UI http://127.0.0.1:9787/ , metrics
+# http://127.0.0.1:9787/metrics , API /api/v1/ (docs/http.md); waveforms: tcp://127.0.0.1:7878
 services:
   vibfused:
     build:
@@ -10,9 +10,8 @@ services:
     image: vibfused:latest
     restart: on-failure
     ports:
-      - "127.0.0.1:9787:9787"   # metrics
+      - "127.0.0.1:9787:9787"   # HTTP: web UI, metrics, API, live view
       - "127.0.0.1:7878:7878"   # fused-waveform TCP stream (vibfuse-tap)
-      - "127.0.0.1:7879:7879"   # waveform/spectrum HTTP API
     stop_grace_period: 5s
   prometheus:
     image: prom/prometheus:v2.53.0

@@ -54,17 +54,20 @@ channels:
 
 outputs:
   metrics:
-    listen: 0.0.0.0:9787     # inside the container; compose publishes it on loopback
     window_s: 1.0            # window of the fused RMS / peak gauges
   publishers:                # the example's set (config/examples/simulated.yaml), on all interfaces
     - name: monitor
       type: monitoring         # indicators + ISO 10816-3 velocity alarms (docs/indicators.md, alarms.md)
       settings: {}
     - name: waveforms
-      type: stream             # fused waveforms on TCP 7878 (vibfuse-tap), waveform/spectrum JSON
-      settings:                # on HTTP 7879 (docs/streaming.md); compose publishes both on loopback
+      type: stream             # fused waveforms on TCP 7878 (vibfuse-tap); waveform/spectrum API and
+      settings:                # live view on the HTTP server; compose publishes both on loopback
         listen: 0.0.0.0:7878
-        http_listen: 0.0.0.0:7879
+
+# The one HTTP server (docs/http.md): web UI, /metrics, API, live view; inside the container.
+http:
+  listen: 0.0.0.0:9787
+  auth: {token_file: ""}
 
 logging:
   level: info

@@ -51,4 +51,5 @@ channels:
     fusion:
       drift: {method: local_poly, order_q: 2}
 outputs:
-  metrics: {listen: 127.0.0.1:9787}
+
+http: {listen: 127.0.0.1:9787}   # /metrics, API, live view and web UI (docs/http.md)

@@ -46,5 +46,7 @@ channels:
     fusion:
       drift: {method: local_poly, order_q: 2, quartz_corner_hz: 50}
 outputs:
-  metrics: {listen: 127.0.0.1:9787, window_s: 1.0}
+  metrics: {window_s: 1.0}
 logging: {level: info, journal: auto}
+
+http: {listen: 127.0.0.1:9787}   # /metrics, API, live view and web UI (docs/http.md)

@@ -53,4 +53,5 @@ channels:
       drift: {method: local_poly, order_q: 2}
       denoise: {signal_bandwidth_hz: 200}   # must stay below fs2/2 = 500 Hz
 outputs:
-  metrics: {listen: 127.0.0.1:9787}
+
+http: {listen: 127.0.0.1:9787}   # /metrics, API, live view and web UI (docs/http.md)

@@ -31,4 +31,5 @@ channels:
       denoise: {method: faithful_window, order_p: 2, measurement_var: 0.96,
                 faithful_process_var: 9.6e-3}
 outputs:
-  metrics: {listen: 127.0.0.1:9787}
+
+http: {listen: 127.0.0.1:9787}   # /metrics, API, live view and web UI (docs/http.md)

@@ -1,6 +1,6 @@
 # vibfused example: two measurement points of a slow mill, simulated. This is what `make run` uses:
 #   build/bin/vibfused --config config/examples/simulated.yaml
-# then browse http://127.0.0.1:9787/metrics. Check a file without running it:
+# then browse http://127.0.0.1:9787/ (web UI; /metrics for Prometheus). Check a file without running it:
 #   build/bin/vibfused --check-config config/examples/simulated.yaml
 # Every key is documented in docs/config.md; units are in the key names (rate_hz, _s).
 
@@ -55,15 +55,20 @@ channels:
 
 outputs:
   metrics:
-    listen: 127.0.0.1:9787   # loopback only; a free exporter port (docs/metrics.md)
     window_s: 1.0            # window of the fused RMS / peak gauges
   publishers:                # each runs on its own thread behind its own ring (docs/threads.md)
     - name: monitor
       type: monitoring         # indicators + ISO 10816-3 velocity alarms (docs/indicators.md, alarms.md)
       settings: {}
     - name: waveforms
-      type: stream             # fused waveforms on TCP 127.0.0.1:7878 (vibfuse-tap), and
-      settings: {}             # waveform/spectrum JSON on http://127.0.0.1:7879 (docs/streaming.md)
+      type: stream             # fused waveforms on TCP 127.0.0.1:7878 (vibfuse-tap), and the
+      settings: {}             # waveform/spectrum API and live view on the HTTP server below
+
+# The one HTTP server: the web UI at /, /metrics, the JSON API and the live WebSocket
+# (docs/http.md). Loopback only; a free exporter port (docs/metrics.md).
+http:
+  listen: 127.0.0.1:9787
+  auth: {token_file: ""}     # a file with a bearer token enables alarm acknowledgement
 
 logging:
   level: info

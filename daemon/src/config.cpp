@@ -153,21 +153,9 @@ const Schema<ChannelConfig>& ChannelConfig::schema() {
 }
 
 const Schema<MetricsConfig>& MetricsConfig::schema() {
-  static const auto s =
-      Schema<MetricsConfig>("metrics")
-          .field("enabled", &MetricsConfig::enabled, {.doc = "Serve /metrics."})
-          .field("listen", &MetricsConfig::listen, {.doc = "address:port to listen on."})
-          .field("window_s", &MetricsConfig::window_s,
-                 {.doc = "Window of the fused RMS and peak gauges, s.", .positive = true})
-          .check([](const MetricsConfig& m, const YAML::Node& map, const Context& ctx) {
-            static const std::regex re(R"(^(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.\-]+):([0-9]{1,5})$)");
-            std::smatch mt;
-            if (!std::regex_match(m.listen, mt, re) || std::stoi(mt[2].str()) > 65535) {
-              ctx.child("listen").error(
-                  map["listen"],
-                  "expected address:port (e.g. 127.0.0.1:9787), got '" + m.listen + "'");
-            }
-          });
+  static const auto s = Schema<MetricsConfig>("metrics").field(
+      "window_s", &MetricsConfig::window_s,
+      {.doc = "Window of the fused RMS and peak gauges, s.", .positive = true});
   return s;
 }
 
@@ -186,7 +174,8 @@ const Schema<PublisherConfig>& PublisherConfig::schema() {
 const Schema<OutputsConfig>& OutputsConfig::schema() {
   static const auto s =
       Schema<OutputsConfig>("outputs")
-          .field("metrics", &OutputsConfig::metrics, {.doc = "Prometheus endpoint."})
+          .field("metrics", &OutputsConfig::metrics,
+                 {.doc = "The daemon's own series (served at /metrics, section http)."})
           .field("publishers", &OutputsConfig::publishers, {.doc = "Publisher instances."});
   return s;
 }
@@ -211,6 +200,8 @@ const Schema<DaemonConfig>& DaemonConfig::schema() {
           .field("streams", &DaemonConfig::streams, {.doc = "Sampled streams.", .required = true})
           .field("channels", &DaemonConfig::channels, {.doc = "Fused channels.", .required = true})
           .field("outputs", &DaemonConfig::outputs, {.doc = "Metrics and publishers."})
+          .field("http", &DaemonConfig::http,
+                 {.doc = "The HTTP server: /metrics, JSON API, WebSocket, web UI."})
           .field("logging", &DaemonConfig::logging, {.doc = "Logging."});
   return s;
 }
@@ -506,8 +497,7 @@ std::string summary(const DaemonConfig& cfg) {
                     plural(cfg.streams.size(), "stream") + ", " +
                     plural(cfg.channels.size(), "channel") + ", " +
                     plural(cfg.outputs.publishers.size(), "publisher") + ", metrics ";
-  out += cfg.outputs.metrics.enabled ? "on http://" + cfg.outputs.metrics.listen + "/metrics"
-                                     : std::string("off");
+  out += cfg.http.enabled ? "on http://" + cfg.http.listen + "/metrics" : std::string("off");
   return out;
 }
 

@@ -7,11 +7,13 @@
 #include <pthread.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <thread>
 
 #include "vibfuse/acquisition/supervise.hpp"
 #include "vibfuse/metrics/source_metrics.hpp"
+#include "vibfuse/web/mount.hpp"
 
 namespace vibfuse::daemon {
 
@@ -33,8 +35,13 @@ class PublisherHost {
  public:
   PublisherHost(const PublisherConfig& cfg, const outputs::PublisherDescriptor& desc,
                 std::vector<outputs::ChannelInfo> channels, FusedRing& ring,
-                prometheus::Registry* registry)
-      : cfg_(cfg), desc_(desc), channels_(std::move(channels)), ring_(ring), registry_(registry) {}
+                prometheus::Registry* registry, web::Mount* mount)
+      : cfg_(cfg),
+        desc_(desc),
+        channels_(std::move(channels)),
+        ring_(ring),
+        registry_(registry),
+        mount_(mount) {}
   ~PublisherHost() { stop(); }
 
   void start() {
@@ -62,7 +69,10 @@ class PublisherHost {
             ctx.stop = st;
             ctx.errors = &errors_;
             ctx.registry = registry_;
+            ctx.http = mount_;
             p.run(ctx);
+            // Requests arriving while the publisher is rebuilt are refused (503), not queued.
+            if (mount_ != nullptr) mount_->set_open(false);
           },
           cfg_.backoff, st, supervisor_);
     });
@@ -100,6 +110,7 @@ class PublisherHost {
   std::vector<outputs::ChannelInfo> channels_;
   FusedRing& ring_;
   prometheus::Registry* registry_;
+  web::Mount* mount_;
   std::atomic<std::uint64_t> errors_{0};
   std::atomic<bool> polled_{false};
   acquisition::SupervisorCounters supervisor_;
@@ -375,7 +386,10 @@ class MetricsBridge {
   metrics::SourceMetricsExporter plugin_series_{reg_};
 };
 
-Daemon::Daemon(const PluginRegistries& registries) : registries_(registries) {}
+Daemon::Daemon(const PluginRegistries& registries)
+    : registries_(registries),
+      registry_(std::make_shared<prometheus::Registry>()),
+      http_(registry_, &outputs::EventBus::process()) {}
 
 Daemon::~Daemon() {
   stop();
@@ -383,8 +397,8 @@ Daemon::~Daemon() {
 
 void Daemon::start(DaemonConfig cfg) {
   cfg_ = std::move(cfg);
-  if (cfg_.outputs.metrics.enabled) metrics_.start(cfg_.outputs.metrics.listen);
-  bridge_ = std::make_unique<MetricsBridge>(metrics_.registry());
+  if (cfg_.http.enabled) http_.start(cfg_.http);
+  bridge_ = std::make_unique<MetricsBridge>(*registry_);
   build({});
 }
 
@@ -444,15 +458,26 @@ void Daemon::build(std::vector<EngineChannel> previous) {
   // Publishers and their rings.
   rings_.clear();
   publishers_.clear();
+  mounts_.clear();
   std::vector<FusedRing*> sinks;
+  std::vector<std::string> mounted_types;
   for (const auto& pc : cfg_.outputs.publishers) {
     const auto* desc = registries_.find_publisher(pc.type);
     if (desc == nullptr) continue;  // load_config rejected it already
     rings_.push_back(std::make_unique<FusedRing>(pc.queue_blocks));
     sinks.push_back(rings_.back().get());
-    publishers_.push_back(
-        std::make_unique<PublisherHost>(pc, *desc, infos, *rings_.back(), &metrics_.registry()));
+    // A type's routes go to its first instance: two publishers cannot answer one path.
+    web::Mount* mount = nullptr;
+    if (!desc->http_prefixes.empty() &&
+        std::find(mounted_types.begin(), mounted_types.end(), pc.type) == mounted_types.end()) {
+      mounted_types.push_back(pc.type);
+      mounts_.push_back(std::make_shared<web::Mount>(desc->http_prefixes));
+      mount = mounts_.back().get();
+    }
+    publishers_.push_back(std::make_unique<PublisherHost>(pc, *desc, infos, *rings_.back(),
+                                                          registry_.get(), mount));
   }
+  http_.set_site({infos, mounts_});
   engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks));
   // Sources.
   sources_.clear();
@@ -524,12 +549,11 @@ void Daemon::teardown(std::vector<EngineChannel>* keep) {
 void Daemon::reload(DaemonConfig cfg) {
   std::vector<EngineChannel> previous;
   teardown(&previous);
-  const bool listen_changed = cfg.outputs.metrics.enabled != cfg_.outputs.metrics.enabled ||
-                              cfg.outputs.metrics.listen != cfg_.outputs.metrics.listen;
+  const bool http_changed = !(cfg.http == cfg_.http);
   cfg_ = std::move(cfg);
-  if (listen_changed) {
-    metrics_.stop();
-    if (cfg_.outputs.metrics.enabled) metrics_.start(cfg_.outputs.metrics.listen);
+  if (http_changed) {
+    http_.stop();
+    if (cfg_.http.enabled) http_.start(cfg_.http);
   }
   build(std::move(previous));
 }
@@ -543,7 +567,7 @@ void Daemon::reload_succeeded() {
 
 void Daemon::stop() {
   teardown(nullptr);
-  metrics_.stop();
+  http_.stop();
 }
 
 void Daemon::housekeeping() {

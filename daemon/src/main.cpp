@@ -63,9 +63,9 @@ int run(const std::string& path, const PluginRegistries& reg) {
     spdlog::critical("cannot start: {}", e.what());
     return 1;
   }
-  if (daemon.metrics().running()) {
-    spdlog::info("metrics on http://{}/metrics (port {})", daemon.metrics().listen(),
-                 daemon.metrics().port());
+  if (daemon.http().running()) {
+    spdlog::info("web UI on http://{}/ , metrics on /metrics (port {})", daemon.http().listen(),
+                 daemon.http().port());
   }
 
   // Test-only hook (docs/daemon.md): stall the fusion thread after this many seconds, so a test
@@ -99,14 +99,12 @@ int run(const std::string& path, const PluginRegistries& reg) {
     if (sig == SIGTERM || sig == SIGINT) {
       spdlog::info("{} received, stopping", strsignal(sig));
       notify("STOPPING=1");
-      daemon.stop_pipeline();
+      // The HTTP server closes its connections and joins its thread at once (no handler
+      // blocks), so an orderly stop fits the 1 s budget with every destructor run.
+      daemon.stop();
       spdlog::info("stopped");
       spdlog::default_logger()->flush();
-      // Skip the destructors: the pipeline is flushed and stopped; what is left is the metrics
-      // endpoint, whose civetweb shutdown alone takes ~2 s (measured), longer than the 2 s
-      // stop budget. The kernel closes its socket.
-      std::fflush(nullptr);
-      std::_Exit(0);
+      return 0;
     }
     if (sig == SIGHUP) {
       spdlog::info("SIGHUP: reloading {}", path);
@@ -178,6 +176,8 @@ void print_reference() {
   section("channels[].fusion.denoise", DenoiseConfig::schema().markdown());
   section("outputs", OutputsConfig::schema().markdown());
   section("outputs.metrics", MetricsConfig::schema().markdown());
+  section("http", vibfuse::web::HttpSettings::schema().markdown());
+  section("http.auth", vibfuse::web::AuthSettings::schema().markdown());
   section("outputs.publishers[]", PublisherConfig::schema().markdown());
   section("logging", LoggingConfig::schema().markdown());
   PluginRegistries reg;

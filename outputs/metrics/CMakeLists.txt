@@ -1,6 +1,7 @@
-# vibfuse::metrics: the daemon's Prometheus registry and its HTTP endpoint (prometheus-cpp pull),
-# and the exporter of source plugins' declared series (acquisition's SourceMetrics tables).
+# vibfuse::metrics: the exporter of source plugins' declared series (acquisition's SourceMetrics
+# tables) and the counter helper. The registry is served by the daemon's HTTP server
+# (vibfuse::web, prometheus-cpp core's TextSerializer).
 vibfuse_add_library(metrics
-  SOURCES src/server.cpp src/source_metrics.cpp
-  PUBLIC_DEPS prometheus-cpp::core prometheus-cpp::pull vibfuse::acquisition
+  SOURCES src/source_metrics.cpp
+  PUBLIC_DEPS prometheus-cpp::core vibfuse::acquisition
   PRIVATE_DEPS spdlog::spdlog)

@@ -28,13 +28,12 @@ def load(rel):
 
 def listeners(cfg):
     """Every host:port the config makes vibfused listen on, by what listens."""
-    out = {"metrics": cfg["outputs"]["metrics"]["listen"]}
+    out = {"http": cfg["http"]["listen"]}
     for p in cfg["outputs"].get("publishers") or []:
         if p["type"] == "stream":
             s = p.get("settings") or {}
             # The stream publisher's defaults (docs/streaming.md) apply when a key is absent.
             out[p["name"] + ".listen"] = s.get("listen", "127.0.0.1:7878")
-            out[p["name"] + ".http_listen"] = s.get("http_listen", "127.0.0.1:7879")
     return out
 
 
@@ -89,7 +88,7 @@ class DockerFilesTest(unittest.TestCase):
         prom = load("docker/prometheus.yml")
         targets = [t for sc in prom["scrape_configs"] for s in sc["static_configs"]
                    for t in s["targets"]]
-        self.assertIn("vibfused:%d" % port(self.docker_cfg["outputs"]["metrics"]["listen"]),
+        self.assertIn("vibfused:%d" % port(self.docker_cfg["http"]["listen"]),
                       targets)
 
     def test_compose_config_where_the_client_allows(self):

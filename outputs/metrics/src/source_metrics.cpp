@@ -5,7 +5,7 @@
 #include <cmath>
 #include <exception>
 
-#include "vibfuse/metrics/server.hpp"
+#include "vibfuse/metrics/counters.hpp"
 
 namespace vibfuse::metrics {
 

@@ -8,33 +8,12 @@
 
 namespace vibfuse::stream {
 
-bool parse_host_port(const std::string& text, std::string& host, std::uint16_t& port) {
-  const auto colon = text.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 >= text.size()) return false;
-  host = text.substr(0, colon);
-  if (host.size() > 2 && host.front() == '[' && host.back() == ']') {
-    host = host.substr(1, host.size() - 2);
-  }
-  unsigned long v = 0;
-  for (std::size_t i = colon + 1; i < text.size(); ++i) {
-    if (text[i] < '0' || text[i] > '9') return false;
-    v = v * 10 + static_cast<unsigned long>(text[i] - '0');
-    if (v > 65535) return false;
-  }
-  port = static_cast<std::uint16_t>(v);
-  return true;
-}
-
 const config::Schema<StreamSettings>& StreamSettings::schema() {
   static const config::Schema<StreamSettings> s = [] {
     config::Schema<StreamSettings> sc("stream publisher settings");
     sc.field("listen", &StreamSettings::listen,
              {.doc = "host:port of the TCP stream server (port 0 = any free port). Default "
                      "loopback only: put a proxy or firewall rule in front before exposing it."})
-        .field("http_listen", &StreamSettings::http_listen,
-               {.doc = "host:port of the HTTP waveform/spectrum API (also takes alarm "
-                       "acknowledgements, a write: keep it on loopback or behind an "
-                       "authenticating proxy); empty disables it."})
         .field("max_clients", &StreamSettings::max_clients,
                {.doc = "stream connections served at once; more are refused with an error "
                        "message and counted.",
@@ -54,10 +33,18 @@ const config::Schema<StreamSettings>& StreamSettings::schema() {
                        "(largest FFT length).",
                 .min = 64,
                 .max = 1 << 22})
-        .field("max_http_connections", &StreamSettings::max_http_connections,
-               {.doc = "HTTP connections served at once; more are closed and counted.",
+        .field("live_max_clients", &StreamSettings::live_max_clients,
+               {.doc = "live-view WebSockets (/api/v1/live) served at once; more are answered "
+                       "503 and counted.",
                 .min = 1,
                 .max = 256})
+        .field("live_rate_hz", &StreamSettings::live_rate_hz,
+               {.doc = "live-view frames per second and client.", .min = 1, .max = 30})
+        .field("live_max_points", &StreamSettings::live_max_points,
+               {.doc = "largest min/max pairs per live frame (a client asks for its plot's "
+                       "width in pixels).",
+                .min = 16,
+                .max = 16384})
         .field("poll_period_s", &StreamSettings::poll_period_s,
                {.doc = "how often the publisher thread takes fused blocks when idle, s.",
                 .min = 0.0001,
@@ -67,10 +54,6 @@ const config::Schema<StreamSettings>& StreamSettings::schema() {
       std::uint16_t p = 0;
       if (!parse_host_port(v.listen, h, p)) {
         c.child("listen").error(map["listen"], "expected host:port, got '" + v.listen + "'");
-      }
-      if (!v.http_listen.empty() && !parse_host_port(v.http_listen, h, p)) {
-        c.child("http_listen")
-            .error(map["http_listen"], "expected host:port or empty, got '" + v.http_listen + "'");
       }
     });
     return sc;

@@ -16,12 +16,13 @@
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/fusion/channel.hpp"
 #include "vibfuse/outputs/publisher.hpp"
+#include "vibfuse/web/settings.hpp"
 
 namespace vibfuse::daemon {
 
-/// Default metrics endpoint. Port 9787 lies in the exporter range 9100-9999; see docs/metrics.md
-/// for how it was checked against the Prometheus default-port-allocation list.
-inline constexpr const char* kDefaultMetricsListen = "127.0.0.1:9787";
+/// Default HTTP address (/metrics, API, UI). Port 9787 lies in the exporter range 9100-9999; see
+/// docs/metrics.md for how it was checked against the Prometheus default-port-allocation list.
+inline constexpr const char* kDefaultMetricsListen = web::kDefaultListen;
 
 /// Sensor calibration of one stream (raw -> stream unit). Plain data.
 struct CalibrationConfig {
@@ -107,11 +108,9 @@ struct ChannelConfig {
   static const config::Schema<ChannelConfig>& schema();
 };
 
-/// The Prometheus endpoint. Plain data.
+/// The daemon's own metrics (served at /metrics by the HTTP server, section `http`). Plain data.
 struct MetricsConfig {
-  bool enabled = true;
-  std::string listen = kDefaultMetricsListen;  ///< "address:port"
-  double window_s = 1.0;                       ///< window of the fused RMS and peak gauges, s
+  double window_s = 1.0;  ///< window of the fused RMS and peak gauges, s
   static const config::Schema<MetricsConfig>& schema();
 };
 
@@ -145,6 +144,7 @@ struct DaemonConfig {
   std::vector<StreamConfig> streams;
   std::vector<ChannelConfig> channels;
   OutputsConfig outputs;
+  web::HttpSettings http;  ///< the one HTTP server: /metrics, JSON API, WebSocket, web UI
   LoggingConfig logging;
   static const config::Schema<DaemonConfig>& schema();
 

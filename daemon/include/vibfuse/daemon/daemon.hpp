@@ -1,6 +1,6 @@
 #pragma once
 // The running daemon: builds the pipeline (stream queues, source hosts, fusion engine, publisher
-// hosts, metrics) from a validated DaemonConfig, reloads it keeping the filter state of unchanged
+// hosts, metrics, the HTTP server) from a validated DaemonConfig, reloads it keeping the filter state of unchanged
 // channels, and does the periodic housekeeping (metrics, rate-limited logs, liveness) off the hot
 // threads.
 
@@ -13,7 +13,8 @@
 #include "vibfuse/acquisition/host.hpp"
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/engine.hpp"
-#include "vibfuse/metrics/server.hpp"
+#include "vibfuse/metrics/counters.hpp"
+#include "vibfuse/web/server.hpp"
 
 namespace vibfuse::daemon {
 
@@ -29,7 +30,7 @@ class Daemon {
   Daemon(const Daemon&) = delete;
   Daemon& operator=(const Daemon&) = delete;
 
-  /// Builds and starts everything. Throws std::runtime_error (e.g. metrics port busy).
+  /// Builds and starts everything. Throws std::runtime_error (e.g. HTTP port busy).
   void start(DaemonConfig cfg);
   /// Replaces the running configuration. Channels whose settings and streams are unchanged keep
   /// their filter state. Throws if the new pipeline cannot start (the caller logs it).
@@ -39,9 +40,6 @@ class Daemon {
   void reload_succeeded();
   /// Stops sources, fuses what is queued, lets publishers drain their rings, stops them.
   void stop();
-  /// stop() without closing the metrics endpoint (civetweb's shutdown takes about 2 s; a process
-  /// about to exit lets the kernel close the socket instead).
-  void stop_pipeline() { teardown(nullptr); }
 
   /// Periodic work (call every ~100-500 ms): metrics, degraded-mode log lines.
   void housekeeping();
@@ -57,7 +55,10 @@ class Daemon {
   /// One-line summary for systemd STATUS=.
   [[nodiscard]] std::string status_line() const;
 
-  [[nodiscard]] metrics::MetricsServer& metrics() { return metrics_; }
+  /// The metrics registry every component adds its families to (served at /metrics).
+  [[nodiscard]] prometheus::Registry& registry() { return *registry_; }
+  /// The one HTTP server (/metrics, API, UI).
+  [[nodiscard]] web::HttpServer& http() { return http_; }
   [[nodiscard]] const DaemonConfig& config() const { return cfg_; }
   [[nodiscard]] const Engine* engine() const { return engine_.get(); }
   /// Channel states kept by the last reload (names), for logs and tests.
@@ -69,7 +70,10 @@ class Daemon {
 
   const PluginRegistries& registries_;
   DaemonConfig cfg_;
-  metrics::MetricsServer metrics_;
+  std::shared_ptr<prometheus::Registry> registry_;
+  web::HttpServer http_;
+  /// Publisher routes on the HTTP server, by publisher name; kept across publisher restarts.
+  std::vector<std::shared_ptr<web::Mount>> mounts_;
   std::unique_ptr<MetricsBridge> bridge_;
   std::vector<std::unique_ptr<acquisition::StreamQueue>> queues_;  // index = stream id
   std::vector<std::unique_ptr<acquisition::SourceHost>> sources_;

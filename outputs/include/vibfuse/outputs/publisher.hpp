@@ -21,6 +21,9 @@
 namespace prometheus {
 class Registry;
 }
+namespace vibfuse::web {
+class Mount;
+}
 
 namespace vibfuse::outputs {
 
@@ -65,6 +68,10 @@ struct PublisherContext {
   /// Events between publishers (alarm transitions -> recorder captures), events.hpp. Defaults to
   /// the process-wide bus so every publisher of the daemon shares it; tests pass their own.
   EventBus* events = &EventBus::process();
+  /// This publisher's routes on the daemon's HTTP server (PublisherDescriptor::http_prefixes),
+  /// whose requests arrive here with their sockets (vibfuse/web/mount.hpp); null when it has none.
+  /// The publisher takes them on its own thread and marks the mount open while it runs.
+  web::Mount* http = nullptr;
 };
 
 /// A publisher instance. run() loops until ctx.stop is requested, polling ctx.next (with a short
@@ -86,6 +93,9 @@ struct PublisherDescriptor {
   std::function<std::unique_ptr<Publisher>(const config::RawNode& settings,
                                            const config::Context& ctx)>
       create;
+  /// Paths this type answers on the daemon's HTTP server (each with everything under it); the
+  /// daemon mounts them for the first instance of the type. Empty = none.
+  std::vector<std::string> http_prefixes;
 };
 
 }  // namespace vibfuse::outputs

@@ -1,0 +1,183 @@
+// TCP stream clients (docs/streaming.md): each owns a fixed ring of pre-encoded frames; when its
+// ring is full (the peer reads too slowly) new blocks for it are dropped and counted, and nobody
+// else waits.
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <boost/asio/read.hpp>
+#include <boost/asio/write.hpp>
+#include <cstring>
+
+#include "core.hpp"
+
+namespace vibfuse::stream::detail {
+
+Client::Client(Server& srv, tcp::socket sock, std::size_t queue_blocks, std::size_t n_channels)
+    : srv_(srv),
+      sock_(std::move(sock)),
+      slots_(queue_blocks * kSlotBytes),
+      slot_len_(queue_blocks, 0),
+      dropped_since_sent_(n_channels, 0),
+      subscribed_(n_channels, false) {
+  boost::system::error_code ec;
+  const auto ep = sock_.remote_endpoint(ec);
+  peer = ec ? std::string("?") : ep.address().to_string() + ":" + std::to_string(ep.port());
+  gather_.reserve(16);
+}
+
+void Client::start() {
+  Hello h;
+  h.max_block_samples = acquisition::kBlockCapacity;
+  for (const auto& c : srv_.channels()) h.channels.push_back({c.id, c.fs_hz, c.name});
+  send_control(encode_hello(h));
+  read_header();
+}
+
+void Client::offer(std::uint32_t channel, const std::uint8_t* frame, std::size_t bytes) {
+  if (closed_ || closing_) return;
+  if (size_ == slot_len_.size()) {
+    ++dropped;
+    ++dropped_since_sent_[channel];
+    srv_.metrics().dropped_blocks->Increment();
+    return;
+  }
+  const std::size_t at = (head_ + size_) % slot_len_.size();
+  std::uint8_t* dst = slots_.data() + at * kSlotBytes;
+  std::memcpy(dst, frame, bytes);
+  for (std::size_t i = 0; i < 4; ++i) {
+    dst[kDroppedOffset + i] = static_cast<std::uint8_t>(dropped_since_sent_[channel] >> (8 * i));
+  }
+  dropped_since_sent_[channel] = 0;
+  slot_len_[at] = static_cast<std::uint32_t>(bytes);
+  ++size_;
+  ++queued;
+  srv_.metrics().sent_blocks->Increment();
+  pump();
+}
+
+void Client::send_control(std::vector<std::uint8_t> msg) {
+  control_.push_back(std::move(msg));
+  pump();
+}
+
+void Client::pump() {
+  if (writing_ || closed_) return;
+  gather_.clear();
+  if (!control_.empty()) {
+    // Control messages go first so a subscribe reply never waits behind a full data ring.
+    gather_.emplace_back(asio::buffer(control_.front()));
+    control_in_flight_ = true;
+    in_flight_ = 0;
+  } else if (closing_) {
+    close();
+    return;
+  } else if (size_ > 0) {
+    in_flight_ = 0;
+    std::size_t at = head_;
+    while (in_flight_ < size_ && in_flight_ < gather_.capacity()) {
+      gather_.emplace_back(slots_.data() + at * kSlotBytes, slot_len_[at]);
+      ++in_flight_;
+      at = (at + 1) % slot_len_.size();
+    }
+  } else {
+    return;
+  }
+  writing_ = true;
+  asio::async_write(sock_, gather_,
+                    [self = shared_from_this()](const boost::system::error_code& ec, std::size_t) {
+                      self->writing_ = false;
+                      if (ec) {
+                        self->close();
+                        return;
+                      }
+                      if (self->control_in_flight_) {
+                        self->control_.pop_front();
+                        self->control_in_flight_ = false;
+                      } else {
+                        self->head_ = (self->head_ + self->in_flight_) % self->slot_len_.size();
+                        self->size_ -= self->in_flight_;
+                        self->in_flight_ = 0;
+                      }
+                      self->pump();
+                    });
+}
+
+void Client::read_header() {
+  asio::async_read(sock_, asio::buffer(header_),
+                   [self = shared_from_this()](const boost::system::error_code& ec, std::size_t) {
+                     if (ec) {
+                       self->close();
+                       return;
+                     }
+                     const auto h = decode_header(self->header_);
+                     if (!h) {
+                       self->fail_protocol("bad magic or protocol version");
+                       return;
+                     }
+                     if (h->type != MsgType::kSubscribe) {
+                       self->fail_protocol("only subscribe messages are accepted from clients");
+                       return;
+                     }
+                     if (h->payload_bytes > kMaxClientPayloadBytes) {
+                       self->fail_protocol("message too large");
+                       return;
+                     }
+                     self->payload_.resize(h->payload_bytes);
+                     asio::async_read(self->sock_, asio::buffer(self->payload_),
+                                      [self](const boost::system::error_code& ec2, std::size_t) {
+                                        if (ec2) {
+                                          self->close();
+                                          return;
+                                        }
+                                        self->on_message();
+                                      });
+                   });
+}
+
+void Client::on_message() {
+  const auto names = decode_subscribe(payload_);
+  if (!names) {
+    fail_protocol("malformed subscribe");
+    return;
+  }
+  const auto& chans = srv_.channels();
+  std::vector<bool> want(chans.size(), names->empty());
+  std::string unknown;
+  for (const auto& n : *names) {
+    const auto it =
+        std::find_if(chans.begin(), chans.end(), [&](const auto& c) { return c.name == n; });
+    if (it == chans.end()) {
+      unknown += (unknown.empty() ? "" : ", ") + n;
+    } else {
+      want[static_cast<std::size_t>(it - chans.begin())] = true;
+    }
+  }
+  if (!unknown.empty())
+    send_control(encode_error(ErrorCode::kUnknownChannel, "unknown channel(s): " + unknown));
+  subscribed_ = want;
+  std::vector<std::uint32_t> ids;
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    if (want[i]) ids.push_back(chans[i].id);
+  }
+  send_control(encode_subscribed(ids));
+  read_header();
+}
+
+void Client::fail_protocol(const std::string& why) {
+  srv_.metrics().protocol_errors->Increment();
+  spdlog::warn("stream: client {}: {}; closing", peer, why);
+  send_control(encode_error(ErrorCode::kBadMessage, why));
+  closing_ = true;
+  pump();
+}
+
+void Client::close() {
+  if (closed_) return;
+  closed_ = true;
+  boost::system::error_code ec;
+  sock_.shutdown(tcp::socket::shutdown_both, ec);
+  sock_.close(ec);
+  srv_.remove(this);
+}
+
+}  // namespace vibfuse::stream::detail

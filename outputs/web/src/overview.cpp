@@ -1,0 +1,134 @@
+// The overview and trend routes: views of the metric families, so the UI reads exactly what
+// Prometheus scrapes (one metrics table) and no publisher needs another way to export state.
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "vibfuse/web/routes.hpp"
+
+namespace vibfuse::web {
+
+namespace {
+
+using nlohmann::json;
+
+const std::string* label(const prometheus::ClientMetric& m, std::string_view name) {
+  for (const auto& l : m.label) {
+    if (l.name == name) return &l.value;
+  }
+  return nullptr;
+}
+
+double value_of(const prometheus::MetricFamily& f, const prometheus::ClientMetric& m) {
+  return f.type == prometheus::MetricType::Counter ? m.counter.value : m.gauge.value;
+}
+
+/// JSON has no NaN: an indicator not computed yet is null.
+json number(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
+
+std::string dump(const json& j) {
+  return j.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
+}
+
+}  // namespace
+
+Reply overview_reply(const std::vector<prometheus::MetricFamily>& families,
+                     const std::vector<outputs::ChannelInfo>& channels) {
+  std::map<std::string, json> by_name;
+  for (const auto& c : channels) {
+    json j;
+    j["name"] = c.name;
+    j["fs_hz"] = c.fs_hz;
+    j["labels"] = c.labels;
+    j["indicators"] = json::object();
+    j["alarms"] = json::array();
+    j["degraded"] = nullptr;
+    j["alarms_suppressed"] = nullptr;
+    j["machine_running"] = nullptr;
+    j["shaft_speed_hz"] = nullptr;
+    j["acknowledgements"] = 0;
+    by_name.emplace(c.name, std::move(j));
+  }
+  for (const auto& f : families) {
+    for (const auto& m : f.metric) {
+      const std::string* ch = label(m, "channel");
+      if (ch == nullptr) continue;
+      const auto it = by_name.find(*ch);
+      if (it == by_name.end()) continue;
+      json& j = it->second;
+      const double v = value_of(f, m);
+      if (f.name == "vibfuse_indicator_value") {
+        if (const auto* ind = label(m, "indicator")) j["indicators"][*ind] = number(v);
+      } else if (f.name == "vibfuse_alarm_state") {
+        const auto* al = label(m, "alarm");
+        const auto* kind = label(m, "kind");
+        j["alarms"].push_back({{"alarm", al ? *al : ""},
+                               {"kind", kind ? *kind : ""},
+                               {"level", number(v)}});
+      } else if (f.name == "vibfuse_channel_degraded") {
+        j["degraded"] = number(v);
+      } else if (f.name == "vibfuse_alarms_suppressed") {
+        j["alarms_suppressed"] = number(v);
+      } else if (f.name == "vibfuse_machine_running") {
+        j["machine_running"] = number(v);
+      } else if (f.name == "vibfuse_shaft_speed_hz") {
+        j["shaft_speed_hz"] = number(v);
+      } else if (f.name == "vibfuse_alarm_acknowledgements_total") {
+        j["acknowledgements"] = v;
+      }
+    }
+  }
+  json out;
+  out["channels"] = json::array();
+  for (const auto& c : channels) out["channels"].push_back(std::move(by_name[c.name]));
+  return json_reply(dump(out));
+}
+
+void TrendStore::sample(const std::vector<prometheus::MetricFamily>& families, double time_s) {
+  const auto& wanted = trended_indicators();
+  std::map<std::string, std::map<std::string, double>> now;
+  for (const auto& f : families) {
+    if (f.name != "vibfuse_indicator_value") continue;
+    for (const auto& m : f.metric) {
+      const std::string* ch = label(m, "channel");
+      const std::string* ind = label(m, "indicator");
+      if (ch == nullptr || ind == nullptr) continue;
+      if (std::find(wanted.begin(), wanted.end(), *ind) == wanted.end()) continue;
+      now[*ch][*ind] = m.gauge.value;
+    }
+  }
+  for (auto& [ch, values] : now) {
+    Series& s = by_channel_[ch];
+    s.time_s.push_back(time_s);
+    // Every series of a channel has one value per time, NaN where the indicator was missing.
+    for (const auto& ind : wanted) {
+      auto& d = s.values[ind];
+      const auto it = values.find(ind);
+      d.push_back(it == values.end() ? std::nan("") : it->second);
+    }
+    while (s.time_s.size() > points_) {
+      s.time_s.pop_front();
+      for (auto& [k, d] : s.values) d.pop_front();
+    }
+  }
+}
+
+Reply TrendStore::reply(const std::string& channel) const {
+  const auto it = by_channel_.find(channel);
+  if (it == by_channel_.end()) {
+    return json_error(404, "no trend for channel '" + channel + "' (yet)", "bad_query");
+  }
+  json out;
+  out["channel"] = channel;
+  out["time_s"] = it->second.time_s;
+  out["series"] = json::object();
+  for (const auto& [k, d] : it->second.values) {
+    json a = json::array();
+    for (const double v : d) a.push_back(number(v));
+    out["series"][k] = std::move(a);
+  }
+  return json_reply(dump(out));
+}
+
+}  // namespace vibfuse::web

@@ -1,0 +1,165 @@
+// One HTTP connection on the server thread: reads each request under the header deadline and the
+// size limits, answers the server's own routes (keep-alive up to max_requests_per_connection), and
+// hands requests under a publisher's mount (with the socket) to that publisher.
+#include <sys/socket.h>
+
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <chrono>
+#include <optional>
+
+#include "core.hpp"
+
+namespace vibfuse::web {
+
+namespace {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+
+std::chrono::steady_clock::duration seconds(double s) {
+  return std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(s));
+}
+
+std::string header(const http::request<http::string_body>& req, http::field f) {
+  const auto it = req.find(f);
+  return it == req.end() ? std::string() : std::string(it->value());
+}
+
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(ServerCore& core, tcp::socket sock, ConnectionTicket ticket)
+      : core_(core), stream_(std::move(sock)), ticket_(std::move(ticket)) {}
+
+  void read() {
+    const auto& s = core_.settings();
+    parser_.emplace();
+    parser_->header_limit(s.max_header_bytes);
+    parser_->body_limit(s.max_body_bytes);
+    // The whole request (not each byte) must arrive by the deadline: a client trickling one
+    // byte a second is cut off as surely as a silent one.
+    stream_.expires_after(seconds(served_ == 0 ? s.header_timeout_s : s.idle_timeout_s));
+    http::async_read(stream_, buf_, *parser_,
+                     [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                       self->on_read(ec);
+                     });
+  }
+
+ private:
+  void on_read(beast::error_code ec) {
+    auto& m = core_.metrics();
+    if (ec == beast::error::timeout) {
+      m.rejected(served_ == 0 ? "header_timeout" : "idle_timeout");
+      close();
+      return;
+    }
+    if (ec == http::error::end_of_stream || ec == asio::error::eof ||
+        ec == asio::error::connection_reset || ec == asio::error::operation_aborted) {
+      close();
+      return;
+    }
+    if (ec == http::error::header_limit) {
+      fail(json_error(431, "request headers too large", "header_too_large"));
+      return;
+    }
+    if (ec == http::error::body_limit) {
+      fail(json_error(413, "request body too large", "body_too_large"));
+      return;
+    }
+    if (ec) {
+      fail(json_error(400, "malformed request", "bad_request"));
+      return;
+    }
+    auto& req = parser_->get();
+    ++served_;
+    const std::string_view target(req.target().data(), req.target().size());
+    if (auto mount = core_.mount_for(path_of(target))) {
+      hand_off(*mount);
+      return;
+    }
+    Request r;
+    r.method = std::string(req.method_string());
+    r.target = std::string(target);
+    r.authorization = header(req, http::field::authorization);
+    r.origin = header(req, http::field::origin);
+    r.host = header(req, http::field::host);
+    r.body = std::move(req.body());
+    Reply reply = core_.answer(r);
+    if (!reply.rejected.empty()) m.rejected(reply.rejected);
+    const bool keep = req.keep_alive() && served_ < core_.settings().max_requests_per_connection;
+    write(std::move(reply), req.version(), keep);
+  }
+
+  /// Moves the socket and the parsed request to the mount's publisher thread.
+  void hand_off(Mount& mount) {
+    auto& m = core_.metrics();
+    stream_.expires_never();
+    auto h = std::make_unique<Handoff>();
+    h->request = parser_->release();
+    boost::system::error_code ec;
+    h->fd = stream_.socket().release(ec);
+    if (ec) {
+      h->fd = -1;
+      close();
+      return;
+    }
+    h->ticket = std::move(ticket_);
+    const int fd = h->fd;
+    if (mount.offer(h)) {
+      m.handoff_queued->Increment();
+      return;
+    }
+    // Publisher down or its ring full: say so on the raw socket (small, never blocks) and let
+    // the handoff close it.
+    m.handoff_refused->Increment();
+    m.rejected("handoff_refused");
+    m.request(503);
+    static constexpr char kMsg[] =
+        "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+        "Connection: close\r\nRetry-After: 1\r\nContent-Length: 36\r\n\r\n"
+        "{\"error\":\"publisher not available\"}\n";
+    (void)::send(fd, kMsg, sizeof(kMsg) - 1, MSG_DONTWAIT | MSG_NOSIGNAL);
+  }
+
+  void fail(Reply r) {
+    core_.metrics().rejected(r.rejected);
+    write(std::move(r), 11, false);
+  }
+
+  void write(Reply r, unsigned version, bool keep) {
+    core_.metrics().request(r.status);
+    res_ = to_beast(std::move(r), version, keep);
+    stream_.expires_after(seconds(core_.settings().write_timeout_s));
+    http::async_write(stream_, res_,
+                      [self = shared_from_this(), keep](beast::error_code ec, std::size_t) {
+                        if (ec || !keep) {
+                          self->close();
+                          return;
+                        }
+                        self->read();
+                      });
+  }
+
+  void close() {
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.close();
+  }
+
+  ServerCore& core_;
+  beast::tcp_stream stream_;
+  ConnectionTicket ticket_;
+  beast::flat_buffer buf_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  http::response<http::string_body> res_;
+  std::uint32_t served_ = 0;
+};
+
+}  // namespace
+
+void start_session(ServerCore& core, tcp::socket sock, ConnectionTicket ticket) {
+  std::make_shared<Session>(core, std::move(sock), std::move(ticket))->read();
+}
+
+}  // namespace vibfuse::web
