@@ -101,8 +101,8 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   // for the monitor's per-hop bursts (every channel hops at once); 1024 blocks (160 ms) unless
   // --publisher-queue says otherwise.
   const bool any = monitoring || stream;
-  s += any ? "outputs:\n  metrics: {listen: \"127.0.0.1:0\"}\n"
-           : "outputs:\n  metrics: {enabled: false}\n";
+  s += any ? "http: {listen: \"127.0.0.1:0\"}\noutputs:\n"
+           : "http: {enabled: false}\noutputs:\n";
   s += "  publishers:\n    - {name: probe, type: latency-probe, queue_blocks: 1024}\n";
   if (monitoring) {
     s +=
@@ -112,7 +112,7 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   if (stream) {
     s += "    - {name: waveforms, type: stream, queue_blocks: " + std::to_string(publisher_queue) +
          ",\n"
-         "       settings: {listen: \"127.0.0.1:0\", http_listen: \"127.0.0.1:0\"}}\n";
+         "       settings: {listen: \"127.0.0.1:0\"}}\n";
   }
   // The alarms publisher logs every alarm transition; at the end of the run every stream stops
   // and trips `stream_stalled`, so the full set logs errors only.
@@ -272,9 +272,9 @@ int run(const std::vector<std::string>& args) {
   }
   const auto per_thread = thread_cpu_seconds();
   d.housekeeping();  // publisher counters into the registry
-  const auto pub_blocks = per_publisher(d.metrics().registry(), "vibfuse_publisher_blocks_total");
+  const auto pub_blocks = per_publisher(d.registry(), "vibfuse_publisher_blocks_total");
   const auto pub_drops =
-      per_publisher(d.metrics().registry(), "vibfuse_publisher_dropped_blocks_total");
+      per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
   d.stop();
   // Queue drops show up as index gaps; publisher ring drops in the daemon's counters.
   rusage ru{};

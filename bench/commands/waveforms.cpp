@@ -23,7 +23,6 @@ using vibfuse::outputs::FusedBlock;
 int stream_fanout(int clients, int blocks) {
   vibfuse::stream::StreamSettings s;
   s.listen = "127.0.0.1:0";
-  s.http_listen = "";
   s.client_queue_blocks = 1024;
   vibfuse::stream::StreamPublisher pub(s);
   std::vector<FusedBlock> pool(256);

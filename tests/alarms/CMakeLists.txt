@@ -14,8 +14,8 @@ vibfuse_add_test(alarm_threshold_metrics_test
   SOURCES threshold_metrics_test.cpp
   DEPS vibfuse::alarms prometheus-cpp::core Threads::Threads
   LABELS alarms)
-# Both publishers on their own threads, talking through the event bus and the real HTTP API.
+# The monitoring publisher and the HTTP server on their own threads, talking through the event bus.
 vibfuse_add_test(alarm_ack_e2e_test
   SOURCES ack_e2e_test.cpp
-  DEPS vibfuse::alarms vibfuse::stream prometheus-cpp::core Boost::boost Threads::Threads
+  DEPS vibfuse::alarms vibfuse::web prometheus-cpp::core Boost::boost Threads::Threads
   LABELS alarms)

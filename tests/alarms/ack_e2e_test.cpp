@@ -1,10 +1,10 @@
-// Acknowledging a latched alarm end to end: the monitoring publisher and the stream publisher
-// (HTTP API) each run on their own thread, sharing one event bus, as in the daemon. A vibration
+// Acknowledging a latched alarm end to end: the monitoring publisher and the daemon's HTTP server
+// each run on their own thread, sharing one event bus, as in the daemon. A vibration
 // above the alert level latches the alarm; after the vibration has dropped, the state must stay
 // raised well past the off-delay (the latch), until POST /api/v1/alarms/ack releases it: the
 // state returns to 0, the acknowledgement counter counts it, and the falling transition is
-// published on the bus. The HTTP side's refusals (GET, unknown channel, cross-origin) are checked
-// on the same server.
+// published on the bus. The HTTP side's refusals (no or a wrong bearer token, GET, unknown channel,
+// cross-origin) are checked on the same server.
 #include <gtest/gtest.h>
 
 #include "test_support.hpp"
@@ -20,7 +20,9 @@
 #include <vector>
 
 #include "vibfuse/alarms/publisher.hpp"
-#include "vibfuse/stream/stream_publisher.hpp"
+#include <fstream>
+
+#include "vibfuse/web/server.hpp"
 
 namespace vibfuse::alarms {
 namespace {
@@ -82,16 +84,13 @@ TEST(AlarmAcknowledge, HttpPostReleasesALatchedAlarmThroughTheEventBus) {
   auto monitoring = monitoring_publisher_descriptor().create(config::RawNode{node, "settings"},
                                                              config::Context{d, "settings"});
   ASSERT_NE(monitoring, nullptr) << d.to_string();
-  stream::StreamSettings ss;
-  ss.listen = "127.0.0.1:0";
-  ss.http_listen = "127.0.0.1:0";
-  stream::StreamPublisher api(ss);
 
   const std::vector<outputs::ChannelInfo> channels = {{0, "pump1", fs, {{"machine", "pump"}}},
                                                       {1, "pump2", fs, {{"machine", "pump"}}}};
   outputs::EventBus bus;
   outputs::EventBus::Reader observer(bus);  // the test's own cursor, from before anything runs
-  prometheus::Registry registry;
+  auto registry_ptr = std::make_shared<prometheus::Registry>();
+  prometheus::Registry& registry = *registry_ptr;
   std::stop_source stop;
 
   // Monitoring feed: pump1 only, paced at 20x real time so the stream never stalls (2 s on the
@@ -121,28 +120,26 @@ TEST(AlarmAcknowledge, HttpPostReleasesALatchedAlarmThroughTheEventBus) {
     fed_samples.store(idx + blk.count);
     return &blk;
   };
-  outputs::PublisherContext sctx;
-  sctx.channels = channels;
-  sctx.registry = &registry;
-  sctx.events = &bus;
-  sctx.stop = stop.get_token();
-  sctx.next = [] { return static_cast<const outputs::FusedBlock*>(nullptr); };
-
   std::thread mon_thread([&] { monitoring->run(mctx); });
-  std::thread api_thread([&] { api.run(sctx); });
   struct Joiner {
     std::stop_source& s;
     std::thread& a;
-    std::thread& b;
     ~Joiner() {
       s.request_stop();
       a.join();
-      b.join();
     }
-  } joiner{stop, mon_thread, api_thread};
-  ASSERT_TRUE(wait_for([&] { return api.stream_port() != 0; }));
-  const std::uint16_t port = api.http_port();
+  } joiner{stop, mon_thread};
+  const std::string token_file = ::testing::TempDir() + "/ack_e2e_token";
+  std::ofstream(token_file) << "  s3cret-token-1234\n";
+  web::HttpServer http(registry_ptr, &bus);
+  web::HttpSettings hs;
+  hs.listen = "127.0.0.1:0";
+  hs.auth.token_file = token_file;
+  http.start(hs);
+  http.set_site({channels, {}});
+  const std::uint16_t port = http.port();
   ASSERT_NE(port, 0);
+  const std::map<std::string, std::string> auth{{"Authorization", "Bearer s3cret-token-1234"}};
 
   const std::map<std::string, std::string> rule{{"channel", "pump1"},
                                                 {"alarm", "acceleration_rms_m_s2"}};
@@ -166,16 +163,23 @@ TEST(AlarmAcknowledge, HttpPostReleasesALatchedAlarmThroughTheEventBus) {
   const double transitions_before = metric(registry, "vibfuse_alarm_transitions_total", rule);
 
   // The HTTP side's refusals first: none of them may acknowledge anything.
-  const auto get = request(port, http::verb::get, "/api/v1/alarms/ack?channel=pump1");
+  const auto anonymous = request(port, http::verb::post, "/api/v1/alarms/ack?channel=pump1");
+  EXPECT_EQ(anonymous.status, 401U) << anonymous.body;
+  const auto wrong = request(port, http::verb::post, "/api/v1/alarms/ack?channel=pump1",
+                             {{"Authorization", "Bearer s3cret-token-1235"}});
+  EXPECT_EQ(wrong.status, 401U) << wrong.body;
+  const auto get = request(port, http::verb::get, "/api/v1/alarms/ack?channel=pump1", auth);
   EXPECT_EQ(get.status, 405U) << get.body;
   EXPECT_EQ(get.allow, "POST");
-  const auto unknown = request(port, http::verb::post, "/api/v1/alarms/ack?channel=nope");
+  const auto unknown = request(port, http::verb::post, "/api/v1/alarms/ack?channel=nope", auth);
   EXPECT_EQ(unknown.status, 404U) << unknown.body;
-  const auto typo = request(port, http::verb::post, "/api/v1/alarms/ack?chanel=pump1");
+  const auto typo = request(port, http::verb::post, "/api/v1/alarms/ack?chanel=pump1", auth);
   EXPECT_EQ(typo.status, 400U) << typo.body;
-  const auto browser = request(port, http::verb::post, "/api/v1/alarms/ack?channel=pump1",
-                               {{"Origin", "http://evil.example"}});
+  auto cross = auth;
+  cross["Origin"] = "http://evil.example";
+  const auto browser = request(port, http::verb::post, "/api/v1/alarms/ack?channel=pump1", cross);
   EXPECT_EQ(browser.status, 403U) << browser.body;
+  EXPECT_EQ(metric(registry, "vibfuse_http_rejected_total", {{"reason", "unauthorized"}}), 2.0);
   const auto other_post = request(port, http::verb::post, "/api/v1/channels");
   EXPECT_EQ(other_post.status, 405U);
   EXPECT_EQ(other_post.allow, "GET");
@@ -183,7 +187,7 @@ TEST(AlarmAcknowledge, HttpPostReleasesALatchedAlarmThroughTheEventBus) {
   EXPECT_EQ(metric(registry, "vibfuse_alarm_state", rule), 1.0);
   EXPECT_EQ(metric(registry, "vibfuse_alarm_acknowledgements_total", pump1), 0.0);
 
-  const auto ack = request(port, http::verb::post, "/api/v1/alarms/ack?channel=pump1");
+  const auto ack = request(port, http::verb::post, "/api/v1/alarms/ack?channel=pump1", auth);
   EXPECT_EQ(ack.status, 202U) << ack.body;
   EXPECT_NE(ack.body.find("\"status\":\"accepted\""), std::string::npos) << ack.body;
   EXPECT_NE(ack.body.find("\"channel\":\"pump1\""), std::string::npos) << ack.body;
@@ -195,10 +199,10 @@ TEST(AlarmAcknowledge, HttpPostReleasesALatchedAlarmThroughTheEventBus) {
             1.0);
   EXPECT_EQ(metric(registry, "vibfuse_alarm_acknowledgements_total", {{"channel", "pump2"}}), 0.0);
   EXPECT_EQ(metric(registry, "vibfuse_alarm_transitions_total", rule), transitions_before + 1);
-  EXPECT_EQ(metric(registry, "vibfuse_http_api_requests_total", {{"status", "202"}}), 1.0);
+  EXPECT_EQ(metric(registry, "vibfuse_http_requests_total", {{"status", "202"}}), 1.0);
 
   // Without a channel: every channel is acknowledged (nothing left to release).
-  const auto all = request(port, http::verb::post, "/api/v1/alarms/ack");
+  const auto all = request(port, http::verb::post, "/api/v1/alarms/ack", auth);
   EXPECT_EQ(all.status, 202U) << all.body;
   EXPECT_NE(all.body.find("\"channel\":null"), std::string::npos) << all.body;
   ASSERT_TRUE(wait_for([&] {

@@ -31,7 +31,8 @@ channels:
     ratio: 128
     labels: {machine: m1, point: de, axis: x}
 outputs:
-  metrics: {listen: "127.0.0.1:9787"}
+  metrics: {window_s: 1.0}
+http: {listen: "127.0.0.1:9787"}
 )";
 
 struct Pos {
@@ -101,13 +102,13 @@ TEST(DaemonConfig, GoodFileLoads) {
   EXPECT_EQ(p.drift.method, fusion::DriftMethod::local_poly);
   EXPECT_DOUBLE_EQ(unit_to_si(c.find_stream("hi")->unit), 9.80665);
   EXPECT_DOUBLE_EQ(unit_to_si(c.find_stream("lo")->unit), 1.0);
-  EXPECT_EQ(c.outputs.metrics.listen, "127.0.0.1:9787");
+  EXPECT_EQ(c.http.listen, "127.0.0.1:9787");
 }
 
 TEST(DaemonConfig, DefaultMetricsPortIsTheDocumentedOne) {
-  const auto r = load(replace(kGood, "  metrics: {listen: \"127.0.0.1:9787\"}\n", ""));
+  const auto r = load(replace(kGood, "http: {listen: \"127.0.0.1:9787\"}\n", ""));
   ASSERT_TRUE(r.cfg) << all(r);
-  EXPECT_EQ(r.cfg->outputs.metrics.listen, "127.0.0.1:9787");
+  EXPECT_EQ(r.cfg->http.listen, "127.0.0.1:9787");
 }
 
 TEST(DaemonConfig, WrongTypeNamesLineColumnAndKey) {
@@ -266,12 +267,12 @@ TEST(DaemonConfig, BadLabelAndBadListenAreReported) {
   const auto r = load(text);
   EXPECT_FALSE(r.cfg);
   ASSERT_NE(find(r, "channels[0].labels.9machine"), nullptr) << all(r);
-  ASSERT_NE(find(r, "outputs.metrics.listen"), nullptr) << all(r);
+  ASSERT_NE(find(r, "http.listen"), nullptr) << all(r);
 }
 
 TEST(DaemonConfig, EveryErrorIsCollectedInOnePass) {
   std::string text = replace(kGood, "rate_hz: 25600", "rate_hz: fast");
-  text = replace(text, "  metrics: {listen", "  metrics: {colour: red, listen");
+  text = replace(text, "  metrics: {window_s", "  metrics: {colour: red, window_s");
   text = replace(text, "low: lo", "low: nope");
   text = replace(text, "unit: g", "unit: furlong");
   const auto r = load(text);

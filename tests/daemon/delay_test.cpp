@@ -80,7 +80,8 @@ std::string config_text(const std::string& speed) {
          "        - {piezo_stream: p, quartz_stream: q, scenario: {name: paper-sec4, seed: 3}}\n"
          "streams:\n  - {name: p, rate_hz: 10000}\n  - {name: q, rate_hz: 200}\n"
          "channels:\n  - {name: c, high: p, low: q, ratio: 50}\n"
-         "outputs:\n  metrics: {enabled: false}\n"
+         "http: {enabled: false}\n"
+         "outputs:\n"
          "  publishers:\n    - {name: probe, type: delay-probe, queue_blocks: 1024}\n"
          "logging: {level: warn}\n";
 }

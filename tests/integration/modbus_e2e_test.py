@@ -66,7 +66,8 @@ channels:
     degraded_after_periods: 100
     fusion: {{denoise: {{signal_bandwidth_hz: 40}}}}
 outputs:
-  metrics: {{listen: "127.0.0.1:{metrics_port}", window_s: 0.5}}
+  metrics: {{window_s: 0.5}}
+http: {{listen: "127.0.0.1:{metrics_port}"}}
 logging: {{level: info, journal: "off"}}
 """
 

@@ -51,7 +51,8 @@ channels:
     labels: {{machine: rig, point: p2, axis: {beta_axis}}}
     fusion: {{denoise: {{signal_bandwidth_hz: 200}}}}
 outputs:
-  metrics: {{listen: "127.0.0.1:{port}", window_s: 0.5}}
+  metrics: {{window_s: 0.5}}
+http: {{listen: "127.0.0.1:{port}"}}
 logging: {{level: info, journal: "off"}}
 """
 

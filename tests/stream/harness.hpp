@@ -1,6 +1,7 @@
 #pragma once
 // Runs a StreamPublisher on its own thread, fed from the test thread through an SPSC ring exactly
-// as the daemon's fusion thread would feed it.
+// as the daemon's fusion thread would feed it, with its routes mounted on a real web::HttpServer
+// as the daemon mounts them.
 #include <prometheus/registry.h>
 #include <boost/lockfree/spsc_queue.hpp>
 
@@ -14,6 +15,7 @@
 #include <vector>
 
 #include "vibfuse/stream/stream_publisher.hpp"
+#include "vibfuse/web/server.hpp"
 
 namespace vibfuse::test {
 
@@ -26,12 +28,21 @@ inline double test_value(std::uint32_t ch, std::int64_t idx) {
 class PublisherHarness {
  public:
   explicit PublisherHarness(stream::StreamSettings s, std::vector<outputs::ChannelInfo> channels)
-      : pub_(std::move(s)), pool_(kPool) {
+      : pub_(std::move(s)),
+        pool_(kPool),
+        mount_(std::make_shared<web::Mount>(stream::stream_publisher_descriptor().http_prefixes)),
+        http_(registry_ptr_, &bus_) {
     for (auto& b : pool_) free_.push(&b);
     ctx_.channels = std::move(channels);
     ctx_.stop = stop_.get_token();
     ctx_.registry = &registry_;
     ctx_.errors = &errors_;
+    ctx_.events = &bus_;
+    ctx_.http = mount_.get();
+    web::HttpSettings hs;
+    hs.listen = "127.0.0.1:0";
+    http_.start(hs);
+    http_.set_site({ctx_.channels, {mount_}});
     ctx_.next = [this]() -> const outputs::FusedBlock* {
       if (last_ != nullptr) {
         free_.push(last_);
@@ -68,6 +79,7 @@ class PublisherHarness {
   ~PublisherHarness() {
     stop_.request_stop();
     thread_.join();
+    http_.stop();
   }
 
   /// Feeds one block (count samples of test_value) of `ch` starting at `first`.
@@ -122,7 +134,8 @@ class PublisherHarness {
   }
 
   [[nodiscard]] std::uint16_t port() const { return pub_.stream_port(); }
-  [[nodiscard]] std::uint16_t http_port() const { return pub_.http_port(); }
+  /// The HTTP server's port, where the publisher's routes are mounted.
+  [[nodiscard]] std::uint16_t http_port() const { return http_.port(); }
   [[nodiscard]] std::uint64_t errors() const { return errors_.load(); }
 
  private:
@@ -137,7 +150,11 @@ class PublisherHarness {
   std::uint64_t fed_ = 0;
   std::atomic<bool> failed_{false};
   std::atomic<std::uint64_t> errors_{0};
-  prometheus::Registry registry_;
+  std::shared_ptr<prometheus::Registry> registry_ptr_ = std::make_shared<prometheus::Registry>();
+  prometheus::Registry& registry_ = *registry_ptr_;
+  outputs::EventBus bus_;
+  std::shared_ptr<web::Mount> mount_;
+  web::HttpServer http_;
   std::stop_source stop_;
   outputs::PublisherContext ctx_;
   std::thread thread_;

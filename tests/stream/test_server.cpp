@@ -33,7 +33,6 @@ std::vector<outputs::ChannelInfo> two_channels() {
 StreamSettings local_settings() {
   StreamSettings s;
   s.listen = "127.0.0.1:0";
-  s.http_listen = "127.0.0.1:0";
   s.poll_period_s = 0.0005;
   return s;
 }
@@ -328,7 +327,9 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
   std::tie(code, body) = http_get(h.http_port(), "/api/v1/channels");
   EXPECT_EQ(code, 200);
   EXPECT_THAT(body, testing::HasSubstr("\"name\":\"sine\""));
-  EXPECT_GE(h.metric("vibfuse_http_api_requests_total", "404"), 2.0);
+  // The publisher counts its own routes' answers, the server the rest.
+  EXPECT_GE(h.metric("vibfuse_http_api_requests_total", "404"), 1.0);
+  EXPECT_GE(h.metric("vibfuse_http_requests_total", "404"), 1.0);
 }
 
 namespace {

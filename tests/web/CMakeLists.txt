@@ -1,0 +1,11 @@
+find_package(nlohmann_json 3 REQUIRED)
+# The HTTP server's routes as pure functions (no sockets).
+vibfuse_add_test(web_routes_test
+  SOURCES routes_test.cpp
+  DEPS vibfuse::web prometheus-cpp::core nlohmann_json::nlohmann_json
+  LABELS web)
+# The real server on loopback: limits, timeouts, refusals, each answered and counted.
+vibfuse_add_test(web_server_test
+  SOURCES server_test.cpp
+  DEPS vibfuse::web prometheus-cpp::core nlohmann_json::nlohmann_json Threads::Threads
+  LABELS web)
