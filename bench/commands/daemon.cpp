@@ -101,8 +101,7 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   // for the monitor's per-hop bursts (every channel hops at once); 1024 blocks (160 ms) unless
   // --publisher-queue says otherwise.
   const bool any = monitoring || stream;
-  s += any ? "http: {listen: \"127.0.0.1:0\"}\noutputs:\n"
-           : "http: {enabled: false}\noutputs:\n";
+  s += any ? "http: {listen: \"127.0.0.1:0\"}\noutputs:\n" : "http: {enabled: false}\noutputs:\n";
   s += "  publishers:\n    - {name: probe, type: latency-probe, queue_blocks: 1024}\n";
   if (monitoring) {
     s +=
@@ -273,8 +272,7 @@ int run(const std::vector<std::string>& args) {
   const auto per_thread = thread_cpu_seconds();
   d.housekeeping();  // publisher counters into the registry
   const auto pub_blocks = per_publisher(d.registry(), "vibfuse_publisher_blocks_total");
-  const auto pub_drops =
-      per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
+  const auto pub_drops = per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
   d.stop();
   // Queue drops show up as index gaps; publisher ring drops in the daemon's counters.
   rusage ru{};

@@ -474,8 +474,8 @@ void Daemon::build(std::vector<EngineChannel> previous) {
       mounts_.push_back(std::make_shared<web::Mount>(desc->http_prefixes));
       mount = mounts_.back().get();
     }
-    publishers_.push_back(std::make_unique<PublisherHost>(pc, *desc, infos, *rings_.back(),
-                                                          registry_.get(), mount));
+    publishers_.push_back(
+        std::make_unique<PublisherHost>(pc, *desc, infos, *rings_.back(), registry_.get(), mount));
   }
   http_.set_site({infos, mounts_});
   engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks));

@@ -19,8 +19,8 @@
 #include <thread>
 #include <vector>
 
-#include "vibfuse/alarms/publisher.hpp"
 #include <fstream>
+#include "vibfuse/alarms/publisher.hpp"
 
 #include "vibfuse/web/server.hpp"
 

@@ -8,7 +8,7 @@ if(NOT Python3_Interpreter_FOUND)
   return()
 endif()
 foreach(t metrics_move_and_pass_promtool prometheus_scrapes_it sighup_reload_valid_and_invalid
-          sigterm_exits_zero_within_two_seconds systemd_notify_protocol
+          sigterm_exits_zero_within_one_second systemd_notify_protocol
           watchdog_stops_when_fusion_stalls check_config version_and_help)
   add_test(NAME integration.vibfused.${t}
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/vibfused_test.py
@@ -43,3 +43,12 @@ foreach(t samples_state_reconnect_gap_and_promtool examples_check_config)
   set_tests_properties(integration.modbus_e2e.${t} PROPERTIES TIMEOUT 90 LABELS integration
                        RUN_SERIAL TRUE)
 endforeach()
+
+# The web UI in headless Chromium (Debian chromium, chromium-driver, python3-selenium): live plots
+# read back from the page, acknowledgement with and without the token. The screenshot is left in
+# the build tree (tests/integration/browser-channel.png) as the test's artifact.
+add_test(NAME integration.browser.live_plots_and_acknowledge
+         COMMAND ${VIBFUSE_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/browser_test.py
+                 $<TARGET_FILE:vibfused> ${CMAKE_CURRENT_BINARY_DIR}/browser-channel.png)
+set_tests_properties(integration.browser.live_plots_and_acknowledge PROPERTIES TIMEOUT 120
+                     LABELS "integration;web" RUN_SERIAL TRUE)

@@ -270,15 +270,23 @@ class VibfusedTest(unittest.TestCase):
         self.assertGreater(metric(t, "vibfuse_channel_samples_fused_total", {"channel": "alpha"}), a)
         self.assertEqual(metric(t, "vibfuse_config_reloads_total", {"result": "error"}), 1.0)
 
-    def test_sigterm_exits_zero_within_two_seconds(self):
+    def test_sigterm_exits_zero_within_one_second(self):
         d = self.start()
         self.assertIsNotNone(d.wait_metric("vibfuse_channel_samples_fused_total"), d.logs())
+        # An idle client and a half-sent request are open on the HTTP server meanwhile: the
+        # orderly stop (every destructor runs, no _Exit) must not wait for them.
+        idle = socket.create_connection(("127.0.0.1", d.port))
+        half = socket.create_connection(("127.0.0.1", d.port))
+        half.sendall(b"GET /metrics HTTP/1.1\r\nHost: x\r\n")
+        time.sleep(0.2)
         t0 = time.monotonic()
         d.proc.send_signal(signal.SIGTERM)
         rc = d.proc.wait(10)
         dt = time.monotonic() - t0
+        idle.close()
+        half.close()
         self.assertEqual(rc, 0, d.logs())
-        self.assertLess(dt, 2.0, "took %.2f s" % dt)
+        self.assertLess(dt, 1.0, "took %.2f s" % dt)
         self.assertIn("stopped", d.logs())
 
     def test_systemd_notify_protocol(self):

@@ -3,10 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <boost/asio/connect.hpp>
+#include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/read_until.hpp>
 #include <boost/asio/streambuf.hpp>
 #include <boost/asio/write.hpp>
-#include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/websocket.hpp>
 #include <cmath>
@@ -121,7 +121,8 @@ TEST(LiveView, WebSocketStreamsDecimatedFramesAtTheConfiguredRate) {
              static_cast<const std::uint8_t*>(buf.data().data()) + buf.size());
     ++frames;
   }
-  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double took_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   // 6 frames at 20/s: at least 5 periods (0.25 s) apart from the first; a loose upper bound only.
   EXPECT_GT(took_s, 0.2);
   ASSERT_EQ(get<std::uint32_t>(f, 0), stream::kLiveMagic);

@@ -33,7 +33,8 @@ struct Fixture {
     return v;
   }
   Fixture() {
-    auto& ind = prometheus::BuildGauge().Name("vibfuse_indicator_value").Help("h").Register(registry);
+    auto& ind =
+        prometheus::BuildGauge().Name("vibfuse_indicator_value").Help("h").Register(registry);
     ind.Add({{"channel", "mill.de.x"}, {"indicator", "velocity_rms_mm_s"}}).Set(3.25);
     ind.Add({{"channel", "mill.de.x"}, {"indicator", "kurtosis"}}).Set(2.5);
     ind.Add({{"channel", "mill.nde.y"}, {"indicator", "velocity_rms_mm_s"}}).Set(1.5);
@@ -82,7 +83,7 @@ TEST(WebRoutes, ErrorBodiesAreValidJsonWhateverTheQueryHeld) {
   // Invalid UTF-8 (a lone continuation byte, a truncated sequence, an overlong NUL) and control
   // characters all come back as a parseable JSON document.
   for (const std::string& bad : {std::string("\xff\xfe"), std::string("a\xc3"),
-                                std::string("\xc0\x80"), std::string("\x01\"\\")}) {
+                                 std::string("\xc0\x80"), std::string("\x01\"\\")}) {
     const Reply r = json_error(404, "unknown channel '" + bad + "'");
     EXPECT_EQ(r.status, 404U);
     json j;
@@ -101,8 +102,9 @@ TEST(WebRoutes, MetricsAreTheRegistryInTextFormat) {
   EXPECT_EQ(r.status, 200U);
   EXPECT_EQ(r.content_type, "text/plain; version=0.0.4; charset=utf-8");
   EXPECT_NE(r.body.find("# TYPE vibfuse_indicator_value gauge"), std::string::npos);
-  EXPECT_NE(r.body.find("vibfuse_indicator_value{channel=\"mill.de.x\",indicator=\"kurtosis\"} 2.5"),
-            std::string::npos)
+  EXPECT_NE(
+      r.body.find("vibfuse_indicator_value{channel=\"mill.de.x\",indicator=\"kurtosis\"} 2.5"),
+      std::string::npos)
       << r.body;
   const Reply p = route(f.view(), post("/metrics"));
   EXPECT_EQ(p.status, 405U);

@@ -117,13 +117,14 @@ TEST_F(ServerFixture, OversizedHeadersAre431AndBodiesAre413) {
   settings.max_header_bytes = 1024;
   settings.max_body_bytes = 64;
   start();
-  const std::string big = "GET /metrics HTTP/1.1\r\nHost: x\r\nX-Pad: " + std::string(4000, 'a') +
-                          "\r\n\r\n";
+  const std::string big =
+      "GET /metrics HTTP/1.1\r\nHost: x\r\nX-Pad: " + std::string(4000, 'a') + "\r\n\r\n";
   const std::string r = exchange(server.port(), big);
   EXPECT_EQ(status_of(r), 431) << r;
   EXPECT_TRUE(nlohmann::json::accept(body_of(r)));
-  const std::string body = "POST /api/v1/alarms/ack HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n\r\n" +
-                           std::string(1000, 'b');
+  const std::string body =
+      "POST /api/v1/alarms/ack HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n\r\n" +
+      std::string(1000, 'b');
   EXPECT_EQ(status_of(exchange(server.port(), body)), 413);
   EXPECT_EQ(metric(*registry, "vibfuse_http_rejected_total", "header_too_large"), 1.0);
   EXPECT_EQ(metric(*registry, "vibfuse_http_rejected_total", "body_too_large"), 1.0);
@@ -198,7 +199,8 @@ TEST_F(ServerFixture, ScrapeAnswersWhileFiftyIdleAndFiftySlowlorisConnectionsAre
   for (int i = 0; i < 10; ++i) {
     const auto t0 = Clock::now();
     const std::string r = exchange(server.port(), get("/metrics"));
-    worst_ms = std::max(worst_ms, std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    worst_ms =
+        std::max(worst_ms, std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     ASSERT_EQ(status_of(r), 200) << r;
     EXPECT_NE(r.find("vibfuse_http_connections_total"), std::string::npos);
   }

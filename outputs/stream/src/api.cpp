@@ -73,7 +73,8 @@ web::Reply handle_api(const ApiView& v, const web::Request& req) {
   if (!wave && !spec) return web::json_error(404, "unknown path; see docs/http.md");
   const auto fmt_it = q.find("format");
   const std::string format = fmt_it == q.end() ? "json" : fmt_it->second;
-  if (format != "json" && format != "csv") return web::json_error(400, "format must be json or csv", "bad_query");
+  if (format != "json" && format != "csv")
+    return web::json_error(400, "format must be json or csv", "bad_query");
   std::size_t ci = 0;
   web::Reply err;
   if (!find_channel(chans, req.target, ci, err)) return err;

@@ -167,8 +167,8 @@ class Server {
 
 /// Starts a live waveform session (WebSocket) on an adopted connection; false when refused
 /// (the reply is already on its way).
-std::shared_ptr<LiveSession> start_live(Server& srv, tcp::socket sock,
-                                        web::Handoff& h, std::size_t channel);
+std::shared_ptr<LiveSession> start_live(Server& srv, tcp::socket sock, web::Handoff& h,
+                                        std::size_t channel);
 /// Closes a live session (server shutdown).
 void close_live(LiveSession& s);
 /// Writes `r` on an adopted connection and closes it.

@@ -80,9 +80,8 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
 
   void start(http::request<http::string_body> req) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
-    ws_.set_option(websocket::stream_base::decorator([](websocket::response_type& res) {
-      res.set(http::field::server, "vibfuse");
-    }));
+    ws_.set_option(websocket::stream_base::decorator(
+        [](websocket::response_type& res) { res.set(http::field::server, "vibfuse"); }));
     ws_.read_message_max(4096);  // the browser only ever sends close frames
     ws_.binary(true);
     ws_.async_accept(req, [self = shared_from_this()](beast::error_code ec) {
@@ -177,18 +176,20 @@ void close_live(LiveSession& s) {
 std::shared_ptr<LiveSession> start_live(Server& srv, tcp::socket sock, web::Handoff& h,
                                         std::size_t channel) {
   const auto& s = srv.settings();
-  const auto q = web::parse_query(std::string_view(h.request.target().data(), h.request.target().size()));
+  const auto q =
+      web::parse_query(std::string_view(h.request.target().data(), h.request.target().size()));
   std::uint64_t points = std::min<std::uint64_t>(1000, s.live_max_points);
   std::uint64_t window = std::min<std::uint64_t>(4096, s.history_samples);
   double rate = s.live_rate_hz;
   web::Reply err;
   if (const auto it = q.find("points");
       it != q.end() && !web::parse_count(it->second, s.live_max_points, points)) {
-    err = web::json_error(400, "points must be 1.." + std::to_string(s.live_max_points), "bad_query");
+    err =
+        web::json_error(400, "points must be 1.." + std::to_string(s.live_max_points), "bad_query");
   } else if (const auto w = q.find("window");
              w != q.end() && !web::parse_count(w->second, s.history_samples, window)) {
-    err = web::json_error(400, "window must be 1.." + std::to_string(s.history_samples) + " samples",
-                          "bad_query");
+    err = web::json_error(
+        400, "window must be 1.." + std::to_string(s.history_samples) + " samples", "bad_query");
   }
   if (err.status != 200) {
     write_and_close(std::move(sock), std::move(err), std::move(h.ticket), h.request.version());

@@ -66,15 +66,17 @@ Metrics::Metrics(prometheus::Registry& r) {
                        .Register(r);
   auto& live = prometheus::BuildCounter()
                    .Name("vibfuse_live_connections_total")
-                   .Help("Live waveform WebSocket connections by outcome (accepted, or refused at "
-                         "live_max_clients)")
+                   .Help(
+                       "Live waveform WebSocket connections by outcome (accepted, or refused at "
+                       "live_max_clients)")
                    .Register(r);
   live_accepted = &live.Add({{"outcome", "accepted"}});
   live_refused = &live.Add({{"outcome", "refused"}});
   auto& frames = prometheus::BuildCounter()
                      .Name("vibfuse_live_frames_total")
-                     .Help("Live waveform frames: sent, or skipped because the previous one was "
-                           "still being written")
+                     .Help(
+                         "Live waveform frames: sent, or skipped because the previous one was "
+                         "still being written")
                      .Register(r);
   live_frames_sent = &frames.Add({{"outcome", "sent"}});
   live_frames_skipped = &frames.Add({{"outcome", "skipped"}});
@@ -84,7 +86,6 @@ Metrics::Metrics(prometheus::Registry& r) {
                       .Register(r)
                       .Add({});
 }
-
 
 Server::Server(asio::io_context& io, const StreamSettings& s, outputs::PublisherContext& ctx,
                prometheus::Registry& registry)

@@ -25,9 +25,7 @@ using tcp = asio::ip::tcp;
 /// The server's own series (docs/http.md). prometheus-cpp counters are atomic: any thread.
 struct ServerMetrics {
   explicit ServerMetrics(prometheus::Registry& r);
-  void request(unsigned status) {
-    requests->Add({{"status", std::to_string(status)}}).Increment();
-  }
+  void request(unsigned status) { requests->Add({{"status", std::to_string(status)}}).Increment(); }
   void rejected(const std::string& reason) { rejects->Add({{"reason", reason}}).Increment(); }
   prometheus::Family<prometheus::Counter>* requests;
   prometheus::Family<prometheus::Counter>* rejects;
@@ -37,7 +35,6 @@ struct ServerMetrics {
   prometheus::Counter* handoff_refused;
   prometheus::Gauge* open;
 };
-
 
 /// The server proper: built and destroyed by HttpServer on the controlling thread, run on the
 /// server thread. Holds the io_context first so that it outlives every socket it serves.

@@ -55,7 +55,8 @@ std::map<std::string, std::string> parse_query(std::string_view target) {
 }
 
 std::string json_quote(std::string_view s) {
-  return nlohmann::json(std::string(s)).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  return nlohmann::json(std::string(s))
+      .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 Reply json_error(unsigned status, std::string_view msg, std::string rejected) {

@@ -63,9 +63,8 @@ Reply overview_reply(const std::vector<prometheus::MetricFamily>& families,
       } else if (f.name == "vibfuse_alarm_state") {
         const auto* al = label(m, "alarm");
         const auto* kind = label(m, "kind");
-        j["alarms"].push_back({{"alarm", al ? *al : ""},
-                               {"kind", kind ? *kind : ""},
-                               {"level", number(v)}});
+        j["alarms"].push_back(
+            {{"alarm", al ? *al : ""}, {"kind", kind ? *kind : ""}, {"level", number(v)}});
       } else if (f.name == "vibfuse_channel_degraded") {
         j["degraded"] = number(v);
       } else if (f.name == "vibfuse_alarms_suppressed") {

@@ -48,8 +48,8 @@ Reply static_reply(const std::vector<Asset>& assets, std::string_view raw_path) 
     return json_error(400, "path may not contain '..'", "path_traversal");
   }
   if (path == "/" || path == "/ui" || path == "/ui/") path = "/ui/index.html";
-  const auto it = std::find_if(assets.begin(), assets.end(),
-                               [&](const Asset& a) { return path == a.path; });
+  const auto it =
+      std::find_if(assets.begin(), assets.end(), [&](const Asset& a) { return path == a.path; });
   if (it == assets.end()) return json_error(404, "no such file: " + path);
   Reply r;
   r.content_type = it->content_type;
@@ -72,7 +72,8 @@ Reply ack_reply(const RouteView& v, const Request& r) {
   if (!same_origin(r)) return json_error(403, "cross-origin write refused", "forbidden");
   const auto q = parse_query(r.target);
   for (const auto& [k, val] : q) {
-    if (k != "channel") return json_error(400, "unknown parameter '" + k + "'; only channel=NAME", "bad_query");
+    if (k != "channel")
+      return json_error(400, "unknown parameter '" + k + "'; only channel=NAME", "bad_query");
   }
   outputs::Event e;
   e.kind = outputs::EventKind::kAcknowledge;
@@ -82,7 +83,8 @@ Reply ack_reply(const RouteView& v, const Request& r) {
     const auto& chans = *v.channels;
     const auto c = std::find_if(chans.begin(), chans.end(),
                                 [&](const auto& x) { return x.name == it->second; });
-    if (c == chans.end()) return json_error(404, "unknown channel '" + it->second + "'", "bad_query");
+    if (c == chans.end())
+      return json_error(404, "unknown channel '" + it->second + "'", "bad_query");
     e.channel = c->id;
     which = json_quote(c->name);
   }

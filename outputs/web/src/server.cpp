@@ -39,10 +39,11 @@ ServerMetrics::ServerMetrics(prometheus::Registry& r) {
                    .Register(r);
   accepted = &conn.Add({{"outcome", "accepted"}});
   refused = &conn.Add({{"outcome", "refused"}});
-  auto& hand = prometheus::BuildCounter()
-                   .Name("vibfuse_http_handoffs_total")
-                   .Help("Requests handed to a publisher's routes, or refused (publisher down or busy)")
-                   .Register(r);
+  auto& hand =
+      prometheus::BuildCounter()
+          .Name("vibfuse_http_handoffs_total")
+          .Help("Requests handed to a publisher's routes, or refused (publisher down or busy)")
+          .Register(r);
   handoff_queued = &hand.Add({{"outcome", "queued"}});
   handoff_refused = &hand.Add({{"outcome", "refused"}});
   open = &prometheus::BuildGauge()
@@ -119,7 +120,8 @@ void ServerCore::refuse(tcp::socket& sock) {
   // nothing, not even a write.
   static constexpr char kMsg[] =
       "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
-      "Retry-After: 1\r\nContent-Length: 44\r\n\r\n{\"error\":\"too many connections, try later\"}\n";
+      "Retry-After: 1\r\nContent-Length: 44\r\n\r\n{\"error\":\"too many connections, try "
+      "later\"}\n";
   (void)::send(sock.native_handle(), kMsg, sizeof(kMsg) - 1, MSG_DONTWAIT | MSG_NOSIGNAL);
   boost::system::error_code ec;
   sock.shutdown(tcp::socket::shutdown_both, ec);
@@ -168,7 +170,8 @@ std::string read_token_file(const std::string& path) {
   std::getline(in, line);
   const auto b = line.find_first_not_of(" \t\r\n");
   const auto e = line.find_last_not_of(" \t\r\n");
-  if (b == std::string::npos) throw std::runtime_error("http: auth token file " + path + " is empty");
+  if (b == std::string::npos)
+    throw std::runtime_error("http: auth token file " + path + " is empty");
   return line.substr(b, e - b + 1);
 }
 

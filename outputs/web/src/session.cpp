@@ -40,10 +40,9 @@ class Session : public std::enable_shared_from_this<Session> {
     // The whole request (not each byte) must arrive by the deadline: a client trickling one
     // byte a second is cut off as surely as a silent one.
     stream_.expires_after(seconds(served_ == 0 ? s.header_timeout_s : s.idle_timeout_s));
-    http::async_read(stream_, buf_, *parser_,
-                     [self = shared_from_this()](beast::error_code ec, std::size_t) {
-                       self->on_read(ec);
-                     });
+    http::async_read(
+        stream_, buf_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_read(ec); });
   }
 
  private:

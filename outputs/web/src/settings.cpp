@@ -20,10 +20,13 @@ bool parse_host_port(const std::string& text, std::string& host, std::uint16_t& 
 }
 
 const config::Schema<AuthSettings>& AuthSettings::schema() {
-  static const auto s = config::Schema<AuthSettings>("http.auth").field(
-      "token_file", &AuthSettings::token_file,
-      {.doc = "file whose first line is the bearer token that writes (alarm acknowledge) must "
-              "carry as `Authorization: Bearer TOKEN`; empty disables writes (403)."});
+  static const auto s =
+      config::Schema<AuthSettings>("http.auth")
+          .field(
+              "token_file", &AuthSettings::token_file,
+              {.doc =
+                   "file whose first line is the bearer token that writes (alarm acknowledge) must "
+                   "carry as `Authorization: Bearer TOKEN`; empty disables writes (403)."});
   return s;
 }
 
@@ -58,8 +61,9 @@ const config::Schema<HttpSettings>& HttpSettings::schema() {
                {.doc = "a kept-alive connection's next request must arrive within this, s.",
                 .min = 0.05,
                 .max = 3600})
-        .field("write_timeout_s", &HttpSettings::write_timeout_s,
-               {.doc = "a reply must be taken by the peer within this, s.", .min = 0.05, .max = 600})
+        .field(
+            "write_timeout_s", &HttpSettings::write_timeout_s,
+            {.doc = "a reply must be taken by the peer within this, s.", .min = 0.05, .max = 600})
         .field("max_requests_per_connection", &HttpSettings::max_requests_per_connection,
                {.doc = "requests served on one kept-alive connection before it is closed.",
                 .min = 1,
@@ -69,12 +73,13 @@ const config::Schema<HttpSettings>& HttpSettings::schema() {
       std::string h;
       std::uint16_t p = 0;
       if (!parse_host_port(v.listen, h, p)) {
-        c.child("listen").error(map["listen"],
-                                "expected address:port (e.g. 127.0.0.1:9787), got '" + v.listen + "'");
+        c.child("listen").error(
+            map["listen"], "expected address:port (e.g. 127.0.0.1:9787), got '" + v.listen + "'");
       }
       if (!v.alias_listen.empty() && !parse_host_port(v.alias_listen, h, p)) {
         c.child("alias_listen")
-            .error(map["alias_listen"], "expected address:port or empty, got '" + v.alias_listen + "'");
+            .error(map["alias_listen"],
+                   "expected address:port or empty, got '" + v.alias_listen + "'");
       }
     });
     return sc;

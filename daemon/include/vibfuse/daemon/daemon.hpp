@@ -1,8 +1,8 @@
 #pragma once
 // The running daemon: builds the pipeline (stream queues, source hosts, fusion engine, publisher
-// hosts, metrics, the HTTP server) from a validated DaemonConfig, reloads it keeping the filter state of unchanged
-// channels, and does the periodic housekeeping (metrics, rate-limited logs, liveness) off the hot
-// threads.
+// hosts, metrics, the HTTP server) from a validated DaemonConfig, reloads it keeping the filter
+// state of unchanged channels, and does the periodic housekeeping (metrics, rate-limited logs,
+// liveness) off the hot threads.
 
 #include <chrono>
 #include <map>

@@ -24,8 +24,8 @@ struct StreamSettings {
   std::uint32_t client_queue_blocks = 256;
   std::uint32_t send_buffer_bytes = 0;
   std::uint32_t history_samples = 16384;
-  std::uint32_t live_max_clients = 16;  ///< live-view WebSockets at once
-  double live_rate_hz = 15.0;           ///< live-view frames per second
+  std::uint32_t live_max_clients = 16;   ///< live-view WebSockets at once
+  double live_rate_hz = 15.0;            ///< live-view frames per second
   std::uint32_t live_max_points = 4096;  ///< min/max pairs per live frame (pixels)
   double poll_period_s = 0.002;
   static const config::Schema<StreamSettings>& schema();

@@ -29,12 +29,12 @@ struct HttpSettings {
   /// A second address serving the same routes, e.g. the old waveform-API port 127.0.0.1:7879 for
   /// clients not yet moved; empty = none.
   std::string alias_listen;
-  std::uint32_t max_connections = 256;       ///< open connections (HTTP and WebSocket)
-  std::uint32_t max_header_bytes = 8192;     ///< request line + headers; more -> 431
-  std::uint32_t max_body_bytes = 8192;       ///< request body; more -> 413
-  double header_timeout_s = 5.0;             ///< a new connection's first request must arrive
-  double idle_timeout_s = 15.0;              ///< a kept-alive connection's next request, s
-  double write_timeout_s = 10.0;             ///< a reply must be taken by the peer within, s
+  std::uint32_t max_connections = 256;    ///< open connections (HTTP and WebSocket)
+  std::uint32_t max_header_bytes = 8192;  ///< request line + headers; more -> 431
+  std::uint32_t max_body_bytes = 8192;    ///< request body; more -> 413
+  double header_timeout_s = 5.0;          ///< a new connection's first request must arrive
+  double idle_timeout_s = 15.0;           ///< a kept-alive connection's next request, s
+  double write_timeout_s = 10.0;          ///< a reply must be taken by the peer within, s
   std::uint32_t max_requests_per_connection = 1000;  ///< then the connection is closed
   AuthSettings auth;
   bool operator==(const HttpSettings&) const = default;
