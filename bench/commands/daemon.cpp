@@ -10,6 +10,7 @@
 #include <sys/resource.h>
 
 #include <prometheus/metric_family.h>
+#include <prometheus/registry.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -23,6 +24,7 @@
 #include <thread>
 
 #include "command.hpp"
+#include "live_clients.hpp"
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/daemon.hpp"
 
@@ -175,6 +177,7 @@ int run(const std::vector<std::string>& args) {
   std::string publishers = "probe";
   std::string dump;
   int publisher_queue = 1024;
+  int live_clients = 0;
   for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
     if (args[i] == "--channels")
       channels = std::stoi(args[i + 1]);
@@ -190,6 +193,8 @@ int run(const std::vector<std::string>& args) {
       dump = args[i + 1];
     else if (args[i] == "--publisher-queue")
       publisher_queue = std::stoi(args[i + 1]);
+    else if (args[i] == "--live-clients")
+      live_clients = std::stoi(args[i + 1]);
     else {
       std::fprintf(stderr, "unknown option %s\n", args[i].c_str());
       return 2;
@@ -197,11 +202,12 @@ int run(const std::vector<std::string>& args) {
   }
   const bool monitoring = publishers == "full" || publishers == "monitoring";
   const bool stream = publishers == "full" || publishers == "stream";
-  if (args.size() % 2 != 0 || (publishers != "probe" && !monitoring && !stream)) {
+  if (args.size() % 2 != 0 || (publishers != "probe" && !monitoring && !stream) ||
+      (live_clients > 0 && !stream) || live_clients < 0 || live_clients > channels) {
     std::fprintf(stderr,
                  "usage: vibfuse-bench daemon [--channels N] [--rate HZ] [--seconds S] "
                  "[--speed realtime|max] [--publishers probe|full|monitoring|stream] "
-                 "[--publisher-queue BLOCKS] [--dump CSV]\n");
+                 "[--publisher-queue BLOCKS] [--dump CSV] [--live-clients N (with stream)]\n");
     return 2;
   }
   daemon::PluginRegistries reg;
@@ -230,6 +236,13 @@ int run(const std::vector<std::string>& args) {
   const double cpu0 = cpu_seconds();
   const auto t0 = std::chrono::steady_clock::now();
   d.start(*cfg);
+  // Emulated browsers' live views, one channel each (the UI's default 1000 points).
+  std::unique_ptr<bench::LiveClients> live;
+  if (live_clients > 0) {
+    std::vector<std::string> names;
+    for (int c = 0; c < live_clients; ++c) names.push_back("ch" + std::to_string(c));
+    live = std::make_unique<bench::LiveClients>(d.http().port(), names, 1000);
+  }
   const auto expected = static_cast<std::uint64_t>(channels * rate * seconds);
   auto fused = [&] {
     std::uint64_t n = 0;
@@ -270,6 +283,10 @@ int run(const std::vector<std::string>& args) {
     degraded += c.status->degraded_events.load();
   }
   const auto per_thread = thread_cpu_seconds();
+  const std::uint64_t live_frames = live ? live->frames() : 0;
+  live.reset();
+  double client_cpu = 0.0;
+  for (const auto& [s_cpu, name] : per_thread) client_cpu += name == "bench-live" ? s_cpu : 0.0;
   d.housekeeping();  // publisher counters into the registry
   const auto pub_blocks = per_publisher(d.registry(), "vibfuse_publisher_blocks_total");
   const auto pub_drops = per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
@@ -320,6 +337,14 @@ int run(const std::vector<std::string>& args) {
               wall);
   std::printf("  CPU s per signal s   %.3f (process total, all threads; %.2f CPU s)\n",
               cpu / seconds, cpu);
+  if (live_clients > 0) {
+    std::printf(
+        "  live clients         %d, %llu frames (%.1f /s each); their own thread %.4f CPU s per "
+        "signal s; daemon without them %.4f\n",
+        live_clients, static_cast<unsigned long long>(live_frames),
+        static_cast<double>(live_frames) / wall / live_clients, client_cpu / seconds,
+        (cpu - client_cpu) / seconds);
+  }
   std::printf("  busiest threads      ");
   for (std::size_t i = 0; i < per_thread.size() && i < 4; ++i) {
     std::printf("%s%s %.3f", i ? ", " : "", per_thread[i].second.c_str(),

@@ -300,7 +300,8 @@ void parse_labels(ChannelConfig& ch, const Context& c) {
     }
     // The daemon's and the monitoring publisher's own label names (docs/metrics.md).
     if (key == "channel" || key == "stream" || key == "reason" || key == "source" ||
-        key == "publisher" || key == "indicator" || key == "alarm" || key == "level") {
+        key == "publisher" || key == "indicator" || key == "alarm" || key == "level" ||
+        key == "defect") {
       kc.error(kv.first, "'" + key + "' is set by the daemon and cannot be a static label");
       continue;
     }

@@ -1,7 +1,6 @@
 # The daemon's one HTTP server (Boost.Beast): /metrics (prometheus-cpp core's TextSerializer), the
 # acknowledgement, overview and trend routes, the web UI embedded from ui/, and the mounts through
 # which publishers answer their own routes on their own threads.
-find_package(nlohmann_json 3 REQUIRED)
 set(ui_files index.html app.js style.css vendor/uPlot.iife.min.js vendor/uPlot.min.css)
 set(ui_deps "")
 foreach(f ${ui_files})
@@ -17,10 +16,10 @@ add_custom_command(
   VERBATIM)
 vibfuse_add_library(web
   SOURCES src/settings.cpp src/http.cpp src/mount.cpp src/routes.cpp src/overview.cpp
-          src/server.cpp src/session.cpp ${assets_cpp}
+          src/server.cpp src/session.cpp src/adopt.cpp ${assets_cpp}
   PUBLIC_DEPS vibfuse::outputs vibfuse::config Boost::headers Threads::Threads prometheus-cpp::core
   PRIVATE_DEPS spdlog::spdlog nlohmann_json::nlohmann_json)
 # GCC 12 reports -Wnull-dereference inside inlined Boost.Asio scheduler code (a false positive in
 # a system header that pragmas cannot reach): off for the files that run the io_context.
-set_source_files_properties(src/server.cpp src/session.cpp PROPERTIES COMPILE_OPTIONS
+set_source_files_properties(src/server.cpp src/session.cpp src/adopt.cpp PROPERTIES COMPILE_OPTIONS
                             -Wno-null-dereference)

@@ -7,3 +7,8 @@ vibfuse_add_test(alarm_capture_test
   SOURCES alarm_capture_test.cpp
   DEPS vibfuse::alarms vibfuse::recorder prometheus-cpp::core Threads::Threads
   LABELS recorder)
+# The capture list and WAV download routes (pure functions over a temporary directory).
+vibfuse_add_test(recorder_captures_test
+  SOURCES captures_test.cpp
+  DEPS vibfuse::recorder nlohmann_json::nlohmann_json
+  LABELS recorder)

@@ -1,4 +1,3 @@
-find_package(nlohmann_json 3 REQUIRED)
 # The HTTP server's routes as pure functions (no sockets).
 vibfuse_add_test(web_routes_test
   SOURCES routes_test.cpp

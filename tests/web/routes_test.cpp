@@ -4,6 +4,7 @@
 #include <prometheus/gauge.h>
 #include <prometheus/registry.h>
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 #include "vibfuse/web/routes.hpp"
@@ -40,6 +41,10 @@ struct Fixture {
     ind.Add({{"channel", "mill.nde.y"}, {"indicator", "velocity_rms_mm_s"}}).Set(1.5);
     auto& st = prometheus::BuildGauge().Name("vibfuse_alarm_state").Help("h").Register(registry);
     st.Add({{"channel", "mill.de.x"}, {"alarm", "velocity_rms_mm_s"}}).Set(2);
+    auto& def =
+        prometheus::BuildGauge().Name("vibfuse_bearing_defect_hz").Help("h").Register(registry);
+    def.Add({{"channel", "mill.de.x"}, {"defect", "bpfo"}}).Set(6.1);
+    def.Add({{"channel", "mill.de.x"}, {"defect", "bpfi"}}).Set(std::nan(""));
     prometheus::BuildGauge()
         .Name("vibfuse_channel_degraded")
         .Help("h")
@@ -180,6 +185,9 @@ TEST(WebRoutes, OverviewJoinsLabelsAndSeries) {
   ASSERT_EQ(a["alarms"].size(), 1U);
   EXPECT_EQ(a["alarms"][0]["level"], 2.0);
   EXPECT_TRUE(a["degraded"].is_null());
+  EXPECT_DOUBLE_EQ(a["bearing_defects_hz"]["bpfo"].get<double>(), 6.1);
+  EXPECT_TRUE(a["bearing_defects_hz"]["bpfi"].is_null());  // NaN: not known yet
+  EXPECT_TRUE(j["channels"][1]["bearing_defects_hz"].empty());
   EXPECT_EQ(j["channels"][1]["degraded"], 1.0);
 }
 

@@ -84,7 +84,8 @@ struct ChannelState {
   prometheus::Gauge* running = nullptr;
   prometheus::Gauge* suppressed = nullptr;
   prometheus::Counter* acks = nullptr;
-  prometheus::Gauge* shaft_speed = nullptr;  // only with indicators.shaft_speed_hz
+  prometheus::Gauge* shaft_speed = nullptr;       // only with indicators.shaft_speed_hz
+  std::array<prometheus::Gauge*, 4> defect_hz{};  // bpfo, bpfi, bsf, ftf; only with a bearing
   std::vector<std::optional<SysClock::time_point>> active_since;  // per alarm
   std::uint64_t last_windows = 0;
 };
@@ -144,6 +145,7 @@ class MonitoringPublisher final : public outputs::Publisher {
     prometheus::Family<prometheus::Gauge>* f_thr = nullptr;
     prometheus::Family<prometheus::Counter>* f_ack = nullptr;
     prometheus::Family<prometheus::Gauge>* f_speed = nullptr;
+    prometheus::Family<prometheus::Gauge>* f_defect = nullptr;
     events_ = ctx.events;
     // Our own cursor on the bus, for operator commands (acknowledge) sent by other publishers.
     if (events_ != nullptr) commands_.emplace(*events_);
@@ -185,6 +187,15 @@ class MonitoringPublisher final : public outputs::Publisher {
                            "Shaft speed of the latest window: configured, or measured from the "
                            "spectrum near it (speed_search; NaN when no line was found)")
                        .Register(r);
+      }
+      if (cfg_.indicators.envelope.enabled && cfg_.indicators.envelope.bearing) {
+        // For spectrum markers (the web UI): the frequencies the envelope analysis looks at.
+        f_defect = &prometheus::BuildGauge()
+                        .Name("vibfuse_bearing_defect_hz")
+                        .Help(
+                            "Bearing defect frequency in use (bpfo, bpfi, bsf, ftf): configured, "
+                            "or from the geometry at the latest shaft speed")
+                        .Register(r);
       }
       f_ack = &prometheus::BuildCounter()
                    .Name("vibfuse_alarm_acknowledgements_total")
@@ -258,6 +269,13 @@ class MonitoringPublisher final : public outputs::Publisher {
         if (f_speed != nullptr) {
           st.shaft_speed = &f_speed->Add(base);
           st.shaft_speed->Set(std::nan(""));
+        }
+        if (f_defect != nullptr) {
+          const char* names[4] = {"bpfo", "bpfi", "bsf", "ftf"};
+          for (std::size_t k = 0; k < 4; ++k) {
+            st.defect_hz[k] = &f_defect->Add(with(base, "defect", names[k]));
+            st.defect_hz[k]->Set(std::nan(""));
+          }
         }
       }
       if (st.monitor) st.active_since.assign(st.monitor->alarm_count(), std::nullopt);
@@ -354,6 +372,11 @@ class MonitoringPublisher final : public outputs::Publisher {
       }
       if (ch.running) ch.running->Set(ch.monitor->running() ? 1 : 0);
       if (ch.shaft_speed) ch.shaft_speed->Set(ch.monitor->engine().shaft_speed_hz());
+      if (ch.defect_hz[0] != nullptr) {
+        const auto& d = ch.monitor->engine().defect_frequencies();
+        const double f[4] = {d.bpfo_hz, d.bpfi_hz, d.bsf_hz, d.ftf_hz};
+        for (std::size_t k = 0; k < 4; ++k) ch.defect_hz[k]->Set(f[k]);
+      }
       if (ch.suppressed) ch.suppressed->Set(ch.monitor->suppressed() ? 1 : 0);
     }
     drain(ch);

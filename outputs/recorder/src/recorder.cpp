@@ -1,5 +1,7 @@
 #include "vibfuse/recorder/recorder.hpp"
 
+#include "vibfuse/web/adopt.hpp"
+
 #include <prometheus/counter.h>
 #include <prometheus/family.h>
 #include <prometheus/gauge.h>
@@ -7,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <boost/asio/io_context.hpp>
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -575,6 +578,11 @@ void Recorder::close() {
 
 void RecorderPublisher::run(outputs::PublisherContext& ctx) {
   Recorder r(settings_, ctx.channels, ctx.registry);
+  // Capture downloads are written asynchronously and progressed by poll() in this loop, so a
+  // slow browser never holds up recording.
+  boost::asio::io_context io(1);
+  const std::string events_dir = (fs::path(settings_.dir) / "events").string();
+  if (ctx.http != nullptr) ctx.http->set_open(true);
   std::optional<outputs::EventBus::Reader> events;
   if (ctx.events != nullptr) events.emplace(*ctx.events);
   std::uint64_t lost_seen = 0;
@@ -595,8 +603,21 @@ void RecorderPublisher::run(outputs::PublisherContext& ctx) {
       ++n;
     }
     r.tick();
+    if (ctx.http != nullptr) {
+      for (int k = 0; k < 8; ++k) {
+        auto h = ctx.http->take();
+        if (!h) break;
+        auto sock = web::adopt(io, *h);
+        if (!sock) continue;
+        web::write_and_close(std::move(*sock), captures_reply(events_dir, web::to_request(*h)),
+                             std::move(h->ticket), h->request.version());
+      }
+      io.restart();
+      io.poll();
+    }
     if (n == 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
+  if (ctx.http != nullptr) ctx.http->set_open(false);
   r.close();
 }
 
@@ -605,6 +626,7 @@ outputs::PublisherDescriptor recorder_publisher_descriptor() {
   d.type = "recorder";
   d.summary = "rotating float32 WAV recordings per channel, and event captures on triggers";
   d.settings_markdown = [] { return RecorderSettings::schema().markdown(); };
+  d.http_prefixes = capture_prefixes();
   d.create = [](const config::RawNode& settings,
                 const config::Context& c) -> std::unique_ptr<outputs::Publisher> {
     RecorderSettings s;

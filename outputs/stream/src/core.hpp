@@ -171,8 +171,5 @@ std::shared_ptr<LiveSession> start_live(Server& srv, tcp::socket sock, web::Hand
                                         std::size_t channel);
 /// Closes a live session (server shutdown).
 void close_live(LiveSession& s);
-/// Writes `r` on an adopted connection and closes it.
-void write_and_close(tcp::socket sock, web::Reply r, web::ConnectionTicket ticket,
-                     unsigned version);
 
 }  // namespace vibfuse::stream::detail

@@ -11,6 +11,7 @@
 
 #include "api.hpp"
 #include "core.hpp"
+#include "vibfuse/web/adopt.hpp"
 
 namespace vibfuse::stream {
 
@@ -192,31 +193,13 @@ std::shared_ptr<LiveSession> start_live(Server& srv, tcp::socket sock, web::Hand
         400, "window must be 1.." + std::to_string(s.history_samples) + " samples", "bad_query");
   }
   if (err.status != 200) {
-    write_and_close(std::move(sock), std::move(err), std::move(h.ticket), h.request.version());
+    web::write_and_close(std::move(sock), std::move(err), std::move(h.ticket), h.request.version());
     return nullptr;
   }
   auto live = std::make_shared<LiveSession>(srv, std::move(sock), std::move(h.ticket), channel,
                                             window, points, rate);
   live->start(std::move(h.request));
   return live;
-}
-
-void write_and_close(tcp::socket sock, web::Reply r, web::ConnectionTicket ticket,
-                     unsigned version) {
-  struct Writer {
-    beast::tcp_stream stream;
-    http::response<http::string_body> res;
-    web::ConnectionTicket ticket;
-  };
-  auto w = std::make_shared<Writer>(Writer{beast::tcp_stream(std::move(sock)),
-                                           web::to_beast(std::move(r), version, false),
-                                           std::move(ticket)});
-  w->stream.expires_after(std::chrono::seconds(10));
-  http::async_write(w->stream, w->res, [w](beast::error_code, std::size_t) {
-    beast::error_code ec;
-    w->stream.socket().shutdown(tcp::socket::shutdown_both, ec);
-    w->stream.close();
-  });
 }
 
 }  // namespace detail

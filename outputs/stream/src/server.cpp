@@ -5,7 +5,6 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
-#include <sys/socket.h>
 
 #include <algorithm>
 #include <boost/asio/post.hpp>
@@ -18,6 +17,7 @@
 #include "api.hpp"
 #include "core.hpp"
 #include "live.hpp"
+#include "vibfuse/web/adopt.hpp"
 
 namespace vibfuse::stream {
 namespace detail {
@@ -164,27 +164,14 @@ void Server::adopt_handoffs() {
 }
 
 void Server::serve(std::unique_ptr<web::Handoff> h) {
-  sockaddr_storage sa{};
-  socklen_t len = sizeof sa;
-  if (::getsockname(h->fd, reinterpret_cast<sockaddr*>(&sa), &len) != 0) return;  // closes fd
-  tcp::socket sock(io_);
-  boost::system::error_code ec;
-  sock.assign(sa.ss_family == AF_INET6 ? tcp::v6() : tcp::v4(), h->fd, ec);
-  if (ec) return;
-  h->fd = -1;  // the socket owns it now
+  auto adopted = web::adopt(io_, *h);
+  if (!adopted) return;  // the peer is gone; the handoff closes what is left
+  tcp::socket sock = std::move(*adopted);
   auto& req = h->request;
-  web::Request r;
-  r.method = std::string(req.method_string());
-  r.target = std::string(req.target());
-  if (const auto it = req.find(boost::beast::http::field::origin); it != req.end()) {
-    r.origin = std::string(it->value());
-  }
-  if (const auto it = req.find(boost::beast::http::field::host); it != req.end()) {
-    r.host = std::string(it->value());
-  }
+  const web::Request r = web::to_request(*h);
   auto reply = [&](web::Reply rep) {
     m_.http_requests->Add({{"status", std::to_string(rep.status)}}).Increment();
-    write_and_close(std::move(sock), std::move(rep), std::move(h->ticket), req.version());
+    web::write_and_close(std::move(sock), std::move(rep), std::move(h->ticket), req.version());
   };
   if (web::path_of(r.target) == "/api/v1/live") {
     std::size_t ch = 0;

@@ -77,6 +77,10 @@ class ServerCore {
   TrendStore trends_;
 };
 
+/// Answers 503 with `json_body` on a socket this thread is about to close: one small non-blocking
+/// send into an empty socket buffer, so a refused peer can hold nothing, not even a write.
+void send_refusal(int fd, std::string_view json_body);
+
 /// Starts serving one accepted connection under `ticket`.
 void start_session(ServerCore& core, tcp::socket sock, ConnectionTicket ticket);
 

@@ -47,6 +47,7 @@ Reply overview_reply(const std::vector<prometheus::MetricFamily>& families,
     j["alarms_suppressed"] = nullptr;
     j["machine_running"] = nullptr;
     j["shaft_speed_hz"] = nullptr;
+    j["bearing_defects_hz"] = json::object();
     j["acknowledgements"] = 0;
     by_name.emplace(c.name, std::move(j));
   }
@@ -73,6 +74,8 @@ Reply overview_reply(const std::vector<prometheus::MetricFamily>& families,
         j["machine_running"] = number(v);
       } else if (f.name == "vibfuse_shaft_speed_hz") {
         j["shaft_speed_hz"] = number(v);
+      } else if (f.name == "vibfuse_bearing_defect_hz") {
+        if (const auto* d = label(m, "defect")) j["bearing_defects_hz"][*d] = number(v);
       } else if (f.name == "vibfuse_alarm_acknowledgements_total") {
         j["acknowledgements"] = v;
       }

@@ -1,5 +1,6 @@
 #include "vibfuse/web/server.hpp"
 
+#include <pthread.h>
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
 
@@ -116,13 +117,7 @@ void ServerCore::refuse(tcp::socket& sock) {
   m_.refused->Increment();
   m_.rejected("too_many_connections");
   m_.request(503);
-  // One small non-blocking send into an empty socket buffer, then close: a refused peer can hold
-  // nothing, not even a write.
-  static constexpr char kMsg[] =
-      "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
-      "Retry-After: 1\r\nContent-Length: 44\r\n\r\n{\"error\":\"too many connections, try "
-      "later\"}\n";
-  (void)::send(sock.native_handle(), kMsg, sizeof(kMsg) - 1, MSG_DONTWAIT | MSG_NOSIGNAL);
+  send_refusal(sock.native_handle(), "{\"error\":\"too many connections, try later\"}\n");
   boost::system::error_code ec;
   sock.shutdown(tcp::socket::shutdown_both, ec);
   sock.close(ec);
@@ -134,6 +129,14 @@ void ServerCore::sample_trends() {
   trend_timer_.async_wait([this](const boost::system::error_code& ec) {
     if (!ec) sample_trends();
   });
+}
+
+void send_refusal(int fd, std::string_view json_body) {
+  const std::string msg =
+      "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
+      "Retry-After: 1\r\nContent-Length: " +
+      std::to_string(json_body.size()) + "\r\n\r\n" + std::string(json_body);
+  (void)::send(fd, msg.data(), msg.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
 }
 
 std::shared_ptr<Mount> ServerCore::mount_for(std::string_view path) const {
@@ -196,6 +199,7 @@ void HttpServer::start(const HttpSettings& s) {
   core_ = std::move(core);
   listen_ = s.listen;
   thread_ = std::thread([c = core_.get()] {
+    pthread_setname_np(pthread_self(), "vf-http");  // top -H, bench's per-thread CPU
     try {
       c->run();
     } catch (const std::exception& e) {

@@ -1,8 +1,6 @@
 // One HTTP connection on the server thread: reads each request under the header deadline and the
 // size limits, answers the server's own routes (keep-alive up to max_requests_per_connection), and
 // hands requests under a publisher's mount (with the socket) to that publisher.
-#include <sys/socket.h>
-
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <chrono>
@@ -73,6 +71,12 @@ class Session : public std::enable_shared_from_this<Session> {
     auto& req = parser_->get();
     ++served_;
     const std::string_view target(req.target().data(), req.target().size());
+    // Refused here, before any mount sees it: no route, the server's or a publisher's, takes a
+    // climbing path.
+    if (url_decode(path_of(target)).find("..") != std::string::npos) {
+      fail(json_error(400, "path may not contain '..'", "path_traversal"));
+      return;
+    }
     if (auto mount = core_.mount_for(path_of(target))) {
       hand_off(*mount);
       return;
@@ -114,11 +118,7 @@ class Session : public std::enable_shared_from_this<Session> {
     m.handoff_refused->Increment();
     m.rejected("handoff_refused");
     m.request(503);
-    static constexpr char kMsg[] =
-        "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
-        "Connection: close\r\nRetry-After: 1\r\nContent-Length: 36\r\n\r\n"
-        "{\"error\":\"publisher not available\"}\n";
-    (void)::send(fd, kMsg, sizeof(kMsg) - 1, MSG_DONTWAIT | MSG_NOSIGNAL);
+    send_refusal(fd, "{\"error\":\"publisher not available\"}\n");
   }
 
   void fail(Reply r) {

@@ -138,19 +138,25 @@
     page.sockets.push(ws);
 
     let orders = [];
-    const spec = makePlot('spectrum', 'Amplitude spectrum (Hann), shaft orders dashed',
+    let defects = [];
+    const spec = makePlot('spectrum', 'Amplitude spectrum (Hann): shaft orders grey, bearing defects red',
       [{ label: 'amplitude', stroke: '#c2410c' }], 'Hz', 'm/s²', {
         draw: [(u) => {
           const ctx = u.ctx;
           ctx.save();
           ctx.setLineDash([4, 4]);
           ctx.strokeStyle = '#6b7280';
-          for (const f of orders) {
+          const mark = (f, colour, label) => {
             const x = u.valToPos(f, 'x', true);
-            if (x < u.bbox.left || x > u.bbox.left + u.bbox.width) continue;
+            if (x < u.bbox.left || x > u.bbox.left + u.bbox.width) return;
+            ctx.strokeStyle = colour;
             ctx.beginPath(); ctx.moveTo(x, u.bbox.top); ctx.lineTo(x, u.bbox.top + u.bbox.height);
             ctx.stroke();
-          }
+            ctx.fillStyle = colour;
+            ctx.fillText(label, x + 3, u.bbox.top + 12);
+          };
+          orders.forEach((f, i) => mark(f, '#6b7280', (i + 1) + 'x'));
+          defects.forEach(([name, f]) => mark(f, '#b91c1c', name.toUpperCase()));
           ctx.restore();
         }],
       });
@@ -168,6 +174,8 @@
       const c = o.channels.find((x) => x.name === name);
       const f0 = c && c.shaft_speed_hz;
       orders = f0 ? [1, 2, 3, 4, 5].map((n) => n * f0) : [];
+      defects = c ? Object.entries(c.bearing_defects_hz || {}).filter(([, f]) => f > 0) : [];
+      exposed.markers = { orders, defects };
     });
 
     const trendBox = el('div', { class: 'trends' });
@@ -245,11 +253,36 @@
     });
   }
 
+  // ----- event captures (the recorder publisher's routes) -----
+  function captures() {
+    const tbody = el('tbody');
+    const note = el('p', { class: 'muted' });
+    view.append(el('h2', { text: 'Event captures' }), note, el('table', { id: 'captures' },
+      el('thead', {}, el('tr', {}, ...['file', 'size', 'written', ''].map((h) => el('th', { text: h })))),
+      tbody));
+    every(5000, async () => {
+      const r = await fetch('/api/v1/captures', { cache: 'no-store' });
+      if (!r.ok) {
+        note.textContent = r.status === 404 || r.status === 503
+          ? 'No recorder publisher is running: no captures to list.' : 'error ' + r.status;
+        tbody.replaceChildren();
+        return;
+      }
+      const c = await r.json();
+      note.textContent = c.captures.length ? '' : 'No event capture yet.';
+      tbody.replaceChildren(...c.captures.map((x) => el('tr', {},
+        el('td', { text: x.name }), el('td', { class: 'num', text: (x.bytes / 1024).toFixed(0) + ' KiB' }),
+        el('td', { text: new Date(x.modified_s * 1000).toISOString().replace('T', ' ').slice(0, 19) }),
+        el('td', {}, el('a', { href: x.url, download: x.name, text: 'WAV' })))));
+    });
+  }
+
   function route() {
     clearPage();
     const h = decodeURIComponent(location.hash.slice(1) || '/');
     if (h.startsWith('/channel/')) channelPage(h.slice(9));
     else if (h === '/alarms') alarms();
+    else if (h === '/captures') captures();
     else overview();
   }
   window.addEventListener('hashchange', route);

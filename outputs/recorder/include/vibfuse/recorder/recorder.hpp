@@ -13,6 +13,7 @@
 #include "vibfuse/outputs/publisher.hpp"
 #include "vibfuse/recorder/trigger.hpp"
 #include "vibfuse/recorder/wav.hpp"
+#include "vibfuse/web/http.hpp"
 
 namespace prometheus {
 class Registry;
@@ -124,5 +125,13 @@ class RecorderPublisher final : public outputs::Publisher {
 
 /// The descriptor the daemon registers (type "recorder").
 outputs::PublisherDescriptor recorder_publisher_descriptor();
+
+/// The recorder's routes on the daemon's HTTP server (PublisherDescriptor::http_prefixes).
+const std::vector<std::string>& capture_prefixes();
+
+/// GET /api/v1/captures: the event captures in `events_dir` (name, bytes, modified_s, url),
+/// newest first. GET /api/v1/captures/NAME: that WAV file as an attachment; only names of the
+/// listing are served (404 otherwise), so no path can reach outside the directory.
+web::Reply captures_reply(const std::string& events_dir, const web::Request& r);
 
 }  // namespace vibfuse::recorder

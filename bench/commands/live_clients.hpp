@@ -1,0 +1,77 @@
+#pragma once
+// Emulated browsers for `vibfuse-bench daemon --live-clients N`: N WebSocket clients of the live
+// waveform view (/api/v1/live, docs/http.md), each on one channel, all on one thread named
+// "bench-live" so that their own CPU can be told apart from the daemon's.
+// Thread-safety: constructor and destructor on one thread; frames() from any thread.
+
+#include <pthread.h>
+
+#include <atomic>
+#include <boost/asio/connect.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/websocket.hpp>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace vibfuse::bench {
+
+class LiveClients {
+ public:
+  LiveClients(std::uint16_t port, const std::vector<std::string>& channels, int points) {
+    for (const auto& ch : channels) {
+      auto c = std::make_unique<Client>(io_);
+      c->target = "/api/v1/live?channel=" + ch + "&points=" + std::to_string(points);
+      c->port = port;
+      clients_.push_back(std::move(c));
+    }
+    for (auto& c : clients_) start(*c);
+    thread_ = std::thread([this] {
+      pthread_setname_np(pthread_self(), "bench-live");
+      io_.run();
+    });
+  }
+  ~LiveClients() {
+    io_.stop();
+    thread_.join();
+  }
+  LiveClients(const LiveClients&) = delete;
+  LiveClients& operator=(const LiveClients&) = delete;
+  [[nodiscard]] std::uint64_t frames() const { return frames_.load(); }
+
+ private:
+  struct Client {
+    explicit Client(boost::asio::io_context& io) : ws(io) {}
+    boost::beast::websocket::stream<boost::asio::ip::tcp::socket> ws;
+    boost::beast::flat_buffer buf;
+    std::string target;
+    std::uint16_t port = 0;
+  };
+  void start(Client& c) {
+    boost::beast::error_code ec;
+    c.ws.next_layer().connect({boost::asio::ip::make_address("127.0.0.1"), c.port},
+                              ec);  // loopback: immediate
+    if (ec) return;
+    c.ws.async_handshake("127.0.0.1", c.target, [this, &c](boost::beast::error_code e) {
+      if (!e) read(c);
+    });
+  }
+  void read(Client& c) {
+    c.ws.async_read(c.buf, [this, &c](boost::beast::error_code e, std::size_t) {
+      if (e) return;
+      frames_.fetch_add(1, std::memory_order_relaxed);
+      c.buf.clear();
+      read(c);
+    });
+  }
+  boost::asio::io_context io_{1};
+  std::vector<std::unique_ptr<Client>> clients_;
+  std::atomic<std::uint64_t> frames_{0};
+  std::thread thread_;
+};
+
+}  // namespace vibfuse::bench
