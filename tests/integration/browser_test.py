@@ -4,7 +4,8 @@ python3-selenium) loads / from a running vibfused on a simulated 40 Hz sine, wai
 and checks what the page itself plotted: the live waveform's peak is the sine's amplitude within
 2 %, the spectrum's highest line is at the sine's frequency. It then acknowledges the latched alarm
 from the alarms page: refused with a wrong token (nothing acknowledged in /metrics), accepted with
-the right one (counted in /metrics), and the token is asked for once. A screenshot of the channel
+the right one (counted in /metrics), and the token is asked for once; the alarm's event capture
+is listed on the captures page and its link downloads a WAV file. A screenshot of the channel
 page is saved as an artifact (argv[2], default ./browser-channel.png)."""
 
 import json
@@ -59,6 +60,9 @@ outputs:
           rules:
             - {{indicator: acceleration_rms_m_s2, alert: 1.0, latch: true, on_delay_s: 0}}
     - {{name: waveforms, type: stream, settings: {{listen: "127.0.0.1:0"}}}}
+    - name: rec
+      type: recorder
+      settings: {{dir: {rec_dir}, continuous: false, event_pre_s: 0.5, event_post_s: 0.5}}
 http:
   listen: 127.0.0.1:{port}
   auth: {{token_file: {token_file}}}
@@ -87,7 +91,8 @@ class BrowserTest(unittest.TestCase):
         self.port = free_port()
         cfg = os.path.join(self.tmp, "sine.yaml")
         with open(cfg, "w") as f:
-            f.write(CONFIG.format(port=self.port, token_file=token_file))
+            f.write(CONFIG.format(port=self.port, token_file=token_file,
+                                  rec_dir=os.path.join(self.tmp, "recordings")))
         self.log = open(os.path.join(self.tmp, "vibfused.log"), "w")
         self.proc = subprocess.Popen([VIBFUSED, "--config", cfg], stdout=self.log,
                                      stderr=subprocess.STDOUT)
@@ -210,6 +215,20 @@ class BrowserTest(unittest.TestCase):
         while acks(self.metrics()) != 2.0 and time.monotonic() < deadline:
             time.sleep(0.1)
         self.assertEqual(acks(self.metrics()), 2.0)
+        # The alarm's rise started an event capture: listed on the captures page, and its link
+        # downloads the WAV file (fetched by the page itself, same origin).
+        d.get(self.base + "/#/captures")
+        self.wait_js("return document.querySelector('#captures a[download]')", what="capture link")
+        riff = d.execute_async_script(
+            "const done = arguments[arguments.length - 1];"
+            "const a = document.querySelector('#captures a[download]');"
+            "fetch(a.href).then(r => r.arrayBuffer().then(b => done({status: r.status, "
+            "type: r.headers.get('Content-Type'), "
+            "magic: String.fromCharCode(...new Uint8Array(b.slice(0, 4))), bytes: b.byteLength})));")
+        self.assertEqual(riff["status"], 200, riff)
+        self.assertEqual(riff["type"], "audio/wav")
+        self.assertEqual(riff["magic"], "RIFF")
+        self.assertGreater(riff["bytes"], 44)
         # The page ran under the server's Content-Security-Policy without a violation.
         csp = [e["message"] for e in d.get_log("browser") if "Content Security Policy" in e["message"]]
         self.assertEqual(csp, [])
