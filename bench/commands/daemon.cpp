@@ -284,6 +284,7 @@ int run(const std::vector<std::string>& args) {
   }
   const auto per_thread = thread_cpu_seconds();
   const std::uint64_t live_frames = live ? live->frames() : 0;
+  const std::uint64_t live_polls = live ? live->polls() : 0;
   live.reset();
   double client_cpu = 0.0;
   for (const auto& [s_cpu, name] : per_thread) client_cpu += name == "bench-live" ? s_cpu : 0.0;
@@ -339,10 +340,11 @@ int run(const std::vector<std::string>& args) {
               cpu / seconds, cpu);
   if (live_clients > 0) {
     std::printf(
-        "  live clients         %d, %llu frames (%.1f /s each); their own thread %.4f CPU s per "
-        "signal s; daemon without them %.4f\n",
+        "  live clients         %d, %llu frames (%.1f /s each), %llu spectrum/overview answers; "
+        "their own thread %.4f CPU s per signal s; daemon without them %.4f\n",
         live_clients, static_cast<unsigned long long>(live_frames),
-        static_cast<double>(live_frames) / wall / live_clients, client_cpu / seconds,
+        static_cast<double>(live_frames) / wall / live_clients,
+        static_cast<unsigned long long>(live_polls), client_cpu / seconds,
         (cpu - client_cpu) / seconds);
   }
   std::printf("  busiest threads      ");
