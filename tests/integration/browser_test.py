@@ -110,7 +110,7 @@ class BrowserTest(unittest.TestCase):
         opts.binary_location = "/usr/bin/chromium"
         for a in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                   "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync", "--window-size=1280,1100",
+                  "--disable-component-update", "--disable-sync", "--window-size=1280,1800",
                   "--user-data-dir=" + os.path.join(self.tmp, "chromium-profile")):
             opts.add_argument(a)
         opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
@@ -169,7 +169,13 @@ class BrowserTest(unittest.TestCase):
                        "return {hz: d[0][k], amp: d[1][k], df: d[0][1] - d[0][0]};")
         self.assertLessEqual(abs(spec["hz"] - FREQ_HZ), spec["df"], spec)
         self.assertLess(abs(spec["amp"] - AMPLITUDE) / AMPLITUDE, 0.02, spec)
-        time.sleep(0.5)  # let the next frames paint before the picture
+        # The waterfall (rows drawn by the page from the spectra): its loudest column is 40 Hz.
+        self.wait_js("return window.vibfuse.waterfall && window.vibfuse.waterfall.rows >= 2",
+                     what="waterfall rows")
+        fall = self.js("return window.vibfuse.waterfall;")
+        self.assertLessEqual(abs(fall["peak_hz"] - FREQ_HZ), fall["column_hz"], fall)
+        # A few more rows so the picture shows the waterfall, then the screenshot artifact.
+        self.wait_js("return window.vibfuse.waterfall.rows >= 6", what="waterfall rows")
         d.save_screenshot(SCREENSHOT)
         print("screenshot: " + os.path.abspath(SCREENSHOT))
 

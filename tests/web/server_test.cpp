@@ -244,6 +244,17 @@ TEST_F(ServerFixture, KeepAliveServesSeveralRequestsOnOneConnection) {
   EXPECT_EQ(metric(*registry, "vibfuse_http_connections_total", "accepted"), 1.0);
 }
 
+TEST_F(ServerFixture, TheAliasAddressServesTheSameRoutes) {
+  settings.alias_listen = "127.0.0.1:0";
+  start();
+  ASSERT_NE(server.alias_port(), 0);
+  ASSERT_NE(server.alias_port(), server.port());
+  const std::string r = exchange(server.alias_port(), get("/api/v1/overview"));
+  EXPECT_EQ(status_of(r), 200) << r;
+  EXPECT_EQ(nlohmann::json::parse(body_of(r))["channels"][0]["name"], "ch");
+  EXPECT_EQ(status_of(exchange(server.alias_port(), get("/metrics"))), 200);
+}
+
 TEST_F(ServerFixture, BadRequestsAndBadQueriesAreAnsweredAndCounted) {
   start();
   EXPECT_EQ(status_of(exchange(server.port(), "NONSENSE\r\n\r\n")), 400);

@@ -114,6 +114,51 @@
     };
   }
 
+  // Waterfall: the spectra of the last minutes (one row per second, newest on top, colour = dB
+  // below the loudest line seen), kept by the page itself.
+  function waterfall(width) {
+    const ROWS = 180;  // 3 minutes at one spectrum per second
+    const canvas = el('canvas', { id: 'waterfall', width: String(width), height: String(ROWS) });
+    const note = el('div', { class: 'muted', text: 'newest at the top; 60 dB colour range' });
+    view.querySelector('.plots').append(el('div', { class: 'plot' },
+      el('h3', { text: 'Waterfall, last 3 minutes (0 Hz left, fs/2 right)' }), canvas, note));
+    const ctx = canvas.getContext('2d');
+    let peak = 1e-12;
+    const state = { rows: 0, peak_hz: null };
+    exposed.waterfall = state;
+    const colour = (t) => {  // t in [0, 1]: dark blue -> yellow
+      const r = Math.round(255 * Math.min(1, Math.max(0, 1.8 * t - 0.5)));
+      const g = Math.round(255 * Math.min(1, Math.max(0, 1.6 * t - 0.2)));
+      const b = Math.round(255 * Math.min(1, Math.max(0, 0.6 - t)) + 40);
+      return [r, g, Math.min(255, b)];
+    };
+    return {
+      add(amplitude, df) {
+        // Max per pixel column, like the live waveform's min/max per pixel.
+        const n = amplitude.length;
+        const cols = new Float64Array(width);
+        for (let k = 0; k < n; k++) {
+          const x = Math.min(width - 1, Math.floor(k * width / n));
+          if (amplitude[k] > cols[x]) cols[x] = amplitude[k];
+        }
+        let best = 0;
+        cols.forEach((v, x) => { if (v > cols[best]) best = x; });
+        peak = Math.max(peak, cols[best]);
+        ctx.drawImage(canvas, 0, 1);  // scroll down by one row
+        const row = ctx.createImageData(width, 1);
+        cols.forEach((v, x) => {
+          const db = 20 * Math.log10(Math.max(v, 1e-12) / peak);
+          const [r, g, b] = colour(Math.max(0, 1 + db / 60));
+          row.data.set([r, g, b, 255], 4 * x);
+        });
+        ctx.putImageData(row, 0, 0);
+        state.rows = Math.min(ROWS, state.rows + 1);
+        state.peak_hz = (best + 0.5) * n * df / width;  // centre of the loudest column
+        state.column_hz = n * df / width;
+      },
+    };
+  }
+
   function channelPage(name) {
     view.append(el('p', {}, el('a', { href: '#/', text: '← overview' })),
       el('h2', { text: name }), el('div', { class: 'plots' }));
@@ -161,10 +206,12 @@
         }],
       });
     exposed.plots.spectrum = spec;
+    const fall = waterfall(spec.width);
     every(1000, async () => {
       const s = await getJson(`/api/v1/spectrum?channel=${enc(name)}&samples=4096`);
       const xs = s.amplitude.map((_, k) => k * s.df_hz);
       spec.setData([xs, s.amplitude]);
+      fall.add(s.amplitude, s.df_hz);
       let k = 0;
       s.amplitude.forEach((a, i) => { if (a > s.amplitude[k]) k = i; });
       exposed.spectrum = { df_hz: s.df_hz, n_fft: s.n_fft, peak_hz: k * s.df_hz, peak: s.amplitude[k] };
@@ -186,8 +233,12 @@
       ['kurtosis', 'kurtosis'], ['envelope_rms_m_s2', 'envelope m/s²']]) {
       const box = el('div', { id: 'trend-' + key });
       trendBox.append(box);
+      // The x range is always the last hour, however few points there are yet.
+      const hour = () => { const t = Date.now() / 1000; return [t - 3600, t]; };
       const u = new uPlot({ width: Math.floor(plotWidth() / 3) - 10, height: 180,
-        series: [{}, { label, stroke: '#047857' }], axes: [{}, { label }] }, [[], []], box);
+        scales: { x: { time: true, range: hour } },
+        series: [{}, { label, stroke: '#047857', points: { show: true } }], axes: [{}, { label }] },
+      [[], []], box);
       page.plots.push(u);
       trendPlots[key] = u;
     }
