@@ -498,7 +498,8 @@ std::string summary(const DaemonConfig& cfg) {
                     plural(cfg.streams.size(), "stream") + ", " +
                     plural(cfg.channels.size(), "channel") + ", " +
                     plural(cfg.outputs.publishers.size(), "publisher") + ", metrics ";
-  out += cfg.http.enabled ? "on http://" + cfg.http.listen + "/metrics" : std::string("off");
+  const std::string scheme = cfg.http.tls.enabled() ? "https://" : "http://";
+  out += cfg.http.enabled ? "on " + scheme + cfg.http.listen + "/metrics" : std::string("off");
   return out;
 }
 

@@ -64,7 +64,8 @@ int run(const std::string& path, const PluginRegistries& reg) {
     return 1;
   }
   if (daemon.http().running()) {
-    spdlog::info("web UI on http://{}/ , metrics on /metrics (port {})", daemon.http().listen(),
+    spdlog::info("web UI on {}://{}/ , metrics on /metrics (port {})",
+                 daemon.config().http.tls.enabled() ? "https" : "http", daemon.http().listen(),
                  daemon.http().port());
   }
 
@@ -178,6 +179,7 @@ void print_reference() {
   section("outputs.metrics", MetricsConfig::schema().markdown());
   section("http", vibfuse::web::HttpSettings::schema().markdown());
   section("http.auth", vibfuse::web::AuthSettings::schema().markdown());
+  section("http.tls", vibfuse::web::TlsSettings::schema().markdown());
   section("outputs.publishers[]", PublisherConfig::schema().markdown());
   section("logging", LoggingConfig::schema().markdown());
   PluginRegistries reg;

@@ -16,10 +16,10 @@ add_custom_command(
   VERBATIM)
 vibfuse_add_library(web
   SOURCES src/settings.cpp src/http.cpp src/mount.cpp src/routes.cpp src/overview.cpp
-          src/server.cpp src/session.cpp src/adopt.cpp ${assets_cpp}
+          src/server.cpp src/session.cpp src/adopt.cpp src/relay.cpp ${assets_cpp}
   PUBLIC_DEPS vibfuse::outputs vibfuse::config Boost::headers Threads::Threads prometheus-cpp::core
-  PRIVATE_DEPS spdlog::spdlog nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS spdlog::spdlog nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto)
 # GCC 12 reports -Wnull-dereference inside inlined Boost.Asio scheduler code (a false positive in
 # a system header that pragmas cannot reach): off for the files that run the io_context.
-set_source_files_properties(src/server.cpp src/session.cpp src/adopt.cpp PROPERTIES COMPILE_OPTIONS
+set_source_files_properties(src/server.cpp src/session.cpp src/adopt.cpp src/relay.cpp PROPERTIES COMPILE_OPTIONS
                             -Wno-null-dereference)

@@ -52,3 +52,9 @@ add_test(NAME integration.browser.live_plots_and_acknowledge
                  $<TARGET_FILE:vibfused> ${CMAKE_CURRENT_BINARY_DIR}/browser-channel.png)
 set_tests_properties(integration.browser.live_plots_and_acknowledge PROPERTIES TIMEOUT 120
                      LABELS "integration;web" RUN_SERIAL TRUE)
+# The same over HTTPS/WSS (a self-signed certificate made by the test with the openssl CLI).
+add_test(NAME integration.browser.live_plots_and_acknowledge_over_tls
+         COMMAND ${VIBFUSE_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/browser_test.py
+                 $<TARGET_FILE:vibfused> ${CMAKE_CURRENT_BINARY_DIR}/browser-channel-tls.png tls)
+set_tests_properties(integration.browser.live_plots_and_acknowledge_over_tls PROPERTIES
+                     TIMEOUT 120 LABELS "integration;web" RUN_SERIAL TRUE)

@@ -6,7 +6,9 @@ and checks what the page itself plotted: the live waveform's peak is the sine's 
 from the alarms page: refused with a wrong token (nothing acknowledged in /metrics), accepted with
 the right one (counted in /metrics), and the token is asked for once; the alarm's event capture
 is listed on the captures page and its link downloads a WAV file. A screenshot of the channel
-page is saved as an artifact (argv[2], default ./browser-channel.png)."""
+page is saved as an artifact (argv[2], default ./browser-channel.png). With argv[3] == "tls" the
+daemon serves HTTPS/WSS on a self-signed certificate made here with the openssl CLI (the browser
+is told to accept it), so the same checks run through the TLS relay."""
 
 import json
 import os
@@ -14,6 +16,7 @@ import re
 import shutil
 import signal
 import socket
+import ssl
 import subprocess
 import sys
 import tempfile
@@ -66,6 +69,7 @@ outputs:
 http:
   listen: 127.0.0.1:{port}
   auth: {{token_file: {token_file}}}
+{tls}
 logging: {{level: info, journal: "off"}}
 """
 
@@ -91,12 +95,20 @@ class BrowserTest(unittest.TestCase):
         self.port = free_port()
         cfg = os.path.join(self.tmp, "sine.yaml")
         with open(cfg, "w") as f:
-            f.write(CONFIG.format(port=self.port, token_file=token_file,
+            tls = ""
+            if TLS:
+                cert, key = os.path.join(self.tmp, "cert.pem"), os.path.join(self.tmp, "key.pem")
+                subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes",
+                                "-days", "1", "-subj", "/CN=127.0.0.1",
+                                "-addext", "subjectAltName=IP:127.0.0.1", "-keyout", key,
+                                "-out", cert], check=True, capture_output=True, timeout=60)
+                tls = "  tls: {cert_file: %s, key_file: %s}\n" % (cert, key)
+            f.write(CONFIG.format(port=self.port, token_file=token_file, tls=tls,
                                   rec_dir=os.path.join(self.tmp, "recordings")))
         self.log = open(os.path.join(self.tmp, "vibfused.log"), "w")
         self.proc = subprocess.Popen([VIBFUSED, "--config", cfg], stdout=self.log,
                                      stderr=subprocess.STDOUT)
-        self.base = "http://127.0.0.1:%d" % self.port
+        self.base = "%s://127.0.0.1:%d" % ("https" if TLS else "http", self.port)
         deadline = time.monotonic() + 15
         while True:
             try:
@@ -113,6 +125,8 @@ class BrowserTest(unittest.TestCase):
                   "--disable-component-update", "--disable-sync", "--window-size=1280,1800",
                   "--user-data-dir=" + os.path.join(self.tmp, "chromium-profile")):
             opts.add_argument(a)
+        if TLS:
+            opts.add_argument("--ignore-certificate-errors")  # the test's self-signed certificate
         opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
         self.driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
         self.driver.set_page_load_timeout(30)
@@ -133,7 +147,10 @@ class BrowserTest(unittest.TestCase):
             return f.read()[-3000:]
 
     def metrics(self):
-        with urllib.request.urlopen(self.base + "/metrics", timeout=5) as r:
+        ctx = None
+        if TLS:
+            ctx = ssl.create_default_context(cafile=os.path.join(self.tmp, "cert.pem"))
+        with urllib.request.urlopen(self.base + "/metrics", timeout=5, context=ctx) as r:
             return r.read().decode()
 
     def js(self, script):
@@ -243,4 +260,5 @@ class BrowserTest(unittest.TestCase):
 if __name__ == "__main__":
     VIBFUSED = os.path.abspath(sys.argv[1])
     SCREENSHOT = sys.argv[2] if len(sys.argv) > 2 else "browser-channel.png"
+    TLS = len(sys.argv) > 3 and sys.argv[3] == "tls"
     unittest.main(argv=[sys.argv[0]], verbosity=2)

@@ -9,9 +9,11 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/ssl/context.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <list>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "vibfuse/web/routes.hpp"
@@ -57,6 +59,8 @@ class ServerCore {
   /// The mount serving `path`, or null.
   [[nodiscard]] std::shared_ptr<Mount> mount_for(std::string_view path) const;
   [[nodiscard]] const std::shared_ptr<ConnectionGauge>& gauge() const { return gauge_; }
+  /// The TLS context when http.tls is set, else null.
+  boost::asio::ssl::context* tls_context() { return tls_ ? &*tls_ : nullptr; }
 
  private:
   void accept(tcp::acceptor& acc);
@@ -69,6 +73,7 @@ class ServerCore {
   outputs::EventBus* events_;
   std::shared_ptr<ConnectionGauge> gauge_;
   std::string token_;
+  std::optional<boost::asio::ssl::context> tls_;
   ServerMetrics m_;
   std::atomic<std::shared_ptr<const Site>> site_;
   std::list<tcp::acceptor> acceptors_;

@@ -64,7 +64,23 @@ ServerCore::ServerCore(const HttpSettings& s, std::shared_ptr<prometheus::Regist
       token_(std::move(token)),
       m_(*registry_),
       site_(std::make_shared<const Site>()),
-      trends_(kTrendPoints) {}
+      trends_(kTrendPoints) {
+  if (s.tls.enabled()) {
+    // TLS 1.2 and 1.3 only; the certificate and key are read once, at start.
+    tls_.emplace(boost::asio::ssl::context::tls_server);
+    tls_->set_options(boost::asio::ssl::context::default_workarounds |
+                      boost::asio::ssl::context::no_sslv2 | boost::asio::ssl::context::no_sslv3 |
+                      boost::asio::ssl::context::no_tlsv1 | boost::asio::ssl::context::no_tlsv1_1);
+    boost::system::error_code ec;
+    tls_->use_certificate_chain_file(s.tls.cert_file, ec);
+    if (ec)
+      throw std::runtime_error("http: cannot load TLS certificate " + s.tls.cert_file + ": " +
+                               ec.message());
+    tls_->use_private_key_file(s.tls.key_file, boost::asio::ssl::context::pem, ec);
+    if (ec)
+      throw std::runtime_error("http: cannot load TLS key " + s.tls.key_file + ": " + ec.message());
+  }
+}
 
 std::uint16_t ServerCore::bind(const std::string& where) {
   std::string host;

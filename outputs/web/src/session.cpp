@@ -1,12 +1,17 @@
 // One HTTP connection on the server thread: reads each request under the header deadline and the
 // size limits, answers the server's own routes (keep-alive up to max_requests_per_connection), and
-// hands requests under a publisher's mount (with the socket) to that publisher.
+// hands requests under a publisher's mount (with the socket) to that publisher. Over TLS the
+// handshake runs under the same deadline, and a handoff gets one end of a socket pair instead of
+// the TCP socket: the TLS session stays here and a relay (relay.cpp) carries the plain bytes.
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <chrono>
 #include <optional>
+#include <type_traits>
 
 #include "core.hpp"
+#include "relay.hpp"
 
 namespace vibfuse::web {
 
@@ -25,10 +30,34 @@ std::string header(const http::request<http::string_body>& req, http::field f) {
   return it == req.end() ? std::string() : std::string(it->value());
 }
 
-class Session : public std::enable_shared_from_this<Session> {
+template <class Stream>
+class Session : public std::enable_shared_from_this<Session<Stream>> {
+  static constexpr bool kTls = std::is_same_v<Stream, TlsStream>;
+
  public:
-  Session(ServerCore& core, tcp::socket sock, ConnectionTicket ticket)
-      : core_(core), stream_(std::move(sock)), ticket_(std::move(ticket)) {}
+  Session(ServerCore& core, Stream stream, ConnectionTicket ticket)
+      : core_(core), stream_(std::move(stream)), ticket_(std::move(ticket)) {}
+
+  void start() {
+    if constexpr (kTls) {
+      // The handshake counts against the header deadline: a client that opens TLS and stalls
+      // is cut off like one that stalls a request.
+      lowest().expires_after(seconds(core_.settings().header_timeout_s));
+      stream_.async_handshake(boost::asio::ssl::stream_base::server,
+                              [self = this->shared_from_this()](beast::error_code ec) {
+                                if (ec) {
+                                  self->core_.metrics().rejected(ec == beast::error::timeout
+                                                                     ? "header_timeout"
+                                                                     : "tls_handshake");
+                                  self->close();
+                                  return;
+                                }
+                                self->read();
+                              });
+    } else {
+      read();
+    }
+  }
 
   void read() {
     const auto& s = core_.settings();
@@ -37,10 +66,11 @@ class Session : public std::enable_shared_from_this<Session> {
     parser_->body_limit(s.max_body_bytes);
     // The whole request (not each byte) must arrive by the deadline: a client trickling one
     // byte a second is cut off as surely as a silent one.
-    stream_.expires_after(seconds(served_ == 0 ? s.header_timeout_s : s.idle_timeout_s));
-    http::async_read(
-        stream_, buf_, *parser_,
-        [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_read(ec); });
+    lowest().expires_after(seconds(served_ == 0 ? s.header_timeout_s : s.idle_timeout_s));
+    http::async_read(stream_, buf_, *parser_,
+                     [self = this->shared_from_this()](beast::error_code ec, std::size_t) {
+                       self->on_read(ec);
+                     });
   }
 
  private:
@@ -52,7 +82,8 @@ class Session : public std::enable_shared_from_this<Session> {
       return;
     }
     if (ec == http::error::end_of_stream || ec == asio::error::eof ||
-        ec == asio::error::connection_reset || ec == asio::error::operation_aborted) {
+        ec == asio::error::connection_reset || ec == asio::error::operation_aborted ||
+        ec == boost::asio::ssl::error::stream_truncated) {
       close();
       return;
     }
@@ -94,21 +125,28 @@ class Session : public std::enable_shared_from_this<Session> {
     write(std::move(reply), req.version(), keep);
   }
 
-  /// Moves the socket and the parsed request to the mount's publisher thread.
+  /// Moves the socket (over TLS: a socket-pair end behind a relay) and the parsed request to the
+  /// mount's publisher thread.
   void hand_off(Mount& mount) {
     auto& m = core_.metrics();
-    stream_.expires_never();
+    lowest().expires_never();
     auto h = std::make_unique<Handoff>();
     h->request = parser_->release();
-    boost::system::error_code ec;
-    h->fd = stream_.socket().release(ec);
-    if (ec) {
-      h->fd = -1;
+    int fd = -1;
+    if constexpr (kTls) {
+      fd = start_relay(std::move(stream_), std::move(buf_),
+                       seconds(core_.settings().write_timeout_s));
+    } else {
+      boost::system::error_code ec;
+      fd = lowest().socket().release(ec);
+      if (ec) fd = -1;
+    }
+    if (fd < 0) {
       close();
       return;
     }
+    h->fd = fd;
     h->ticket = std::move(ticket_);
-    const int fd = h->fd;
     if (mount.offer(h)) {
       m.handoff_queued->Increment();
       return;
@@ -129,9 +167,9 @@ class Session : public std::enable_shared_from_this<Session> {
   void write(Reply r, unsigned version, bool keep) {
     core_.metrics().request(r.status);
     res_ = to_beast(std::move(r), version, keep);
-    stream_.expires_after(seconds(core_.settings().write_timeout_s));
+    lowest().expires_after(seconds(core_.settings().write_timeout_s));
     http::async_write(stream_, res_,
-                      [self = shared_from_this(), keep](beast::error_code ec, std::size_t) {
+                      [self = this->shared_from_this(), keep](beast::error_code ec, std::size_t) {
                         if (ec || !keep) {
                           self->close();
                           return;
@@ -140,14 +178,18 @@ class Session : public std::enable_shared_from_this<Session> {
                       });
   }
 
+  /// Closes at once; over TLS without a close_notify (a peer that never reads could otherwise
+  /// hold the connection).
   void close() {
     beast::error_code ec;
-    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
-    stream_.close();
+    lowest().socket().shutdown(tcp::socket::shutdown_both, ec);
+    lowest().close();
   }
 
+  beast::tcp_stream& lowest() { return beast::get_lowest_layer(stream_); }
+
   ServerCore& core_;
-  beast::tcp_stream stream_;
+  Stream stream_;
   ConnectionTicket ticket_;
   beast::flat_buffer buf_;
   std::optional<http::request_parser<http::string_body>> parser_;
@@ -158,7 +200,14 @@ class Session : public std::enable_shared_from_this<Session> {
 }  // namespace
 
 void start_session(ServerCore& core, tcp::socket sock, ConnectionTicket ticket) {
-  std::make_shared<Session>(core, std::move(sock), std::move(ticket))->read();
+  if (auto* tls = core.tls_context()) {
+    std::make_shared<Session<TlsStream>>(core, TlsStream(std::move(sock), *tls), std::move(ticket))
+        ->start();
+  } else {
+    std::make_shared<Session<beast::tcp_stream>>(core, beast::tcp_stream(std::move(sock)),
+                                                 std::move(ticket))
+        ->start();
+  }
 }
 
 }  // namespace vibfuse::web

@@ -30,6 +30,23 @@ const config::Schema<AuthSettings>& AuthSettings::schema() {
   return s;
 }
 
+const config::Schema<TlsSettings>& TlsSettings::schema() {
+  static const config::Schema<TlsSettings> s = [] {
+    config::Schema<TlsSettings> sc("http.tls");
+    sc.field("cert_file", &TlsSettings::cert_file,
+             {.doc = "PEM certificate (chain) of the server; with key_file, the server speaks "
+                     "only HTTPS and WSS. Empty = plain HTTP."})
+        .field("key_file", &TlsSettings::key_file, {.doc = "PEM private key of cert_file."});
+    sc.check([](const TlsSettings& v, const YAML::Node& map, const config::Context& c) {
+      if (v.cert_file.empty() != v.key_file.empty()) {
+        c.error(map, "cert_file and key_file go together (both set for TLS, or neither)");
+      }
+    });
+    return sc;
+  }();
+  return s;
+}
+
 const config::Schema<HttpSettings>& HttpSettings::schema() {
   static const config::Schema<HttpSettings> s = [] {
     config::Schema<HttpSettings> sc("http");
@@ -68,7 +85,8 @@ const config::Schema<HttpSettings>& HttpSettings::schema() {
                {.doc = "requests served on one kept-alive connection before it is closed.",
                 .min = 1,
                 .max = 1000000})
-        .field("auth", &HttpSettings::auth, {.doc = "who may write."});
+        .field("auth", &HttpSettings::auth, {.doc = "who may write."})
+        .field("tls", &HttpSettings::tls, {.doc = "optional TLS (certificate and key files)."});
     sc.check([](const HttpSettings& v, const YAML::Node& map, const config::Context& c) {
       std::string h;
       std::uint16_t p = 0;

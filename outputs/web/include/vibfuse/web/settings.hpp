@@ -22,6 +22,15 @@ struct AuthSettings {
   static const config::Schema<AuthSettings>& schema();
 };
 
+/// Optional TLS (HTTPS, WSS) of the server. Plain data.
+struct TlsSettings {
+  std::string cert_file;  ///< PEM certificate chain; empty (with key_file) = plain HTTP
+  std::string key_file;   ///< PEM private key
+  bool operator==(const TlsSettings&) const = default;
+  [[nodiscard]] bool enabled() const { return !cert_file.empty(); }
+  static const config::Schema<TlsSettings>& schema();
+};
+
 /// The HTTP server's settings. Plain data.
 struct HttpSettings {
   bool enabled = true;
@@ -37,6 +46,7 @@ struct HttpSettings {
   double write_timeout_s = 10.0;          ///< a reply must be taken by the peer within, s
   std::uint32_t max_requests_per_connection = 1000;  ///< then the connection is closed
   AuthSettings auth;
+  TlsSettings tls;
   bool operator==(const HttpSettings&) const = default;
   static const config::Schema<HttpSettings>& schema();
 };
