@@ -16,16 +16,16 @@ FROM debian:12-slim AS runtime
 ENV DEBIAN_FRONTEND=noninteractive
 RUN apt-get update -q \
  && apt-get install -y -q --no-install-recommends \
-      libyaml-cpp0.7 libspdlog1.10 libfmt9 libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 \
-      libmodbus5 libsystemd0 libboost-system1.74.0 ca-certificates \
+      libyaml-cpp0.7 libspdlog1.10 libfmt9 libprometheus-cpp-core1.0 \
+      libmodbus5 libsystemd0 libboost-system1.74.0 libssl3 ca-certificates \
  && rm -rf /var/lib/apt/lists/* \
  && useradd --system --no-create-home --shell /usr/sbin/nologin vibfuse
 COPY --from=build /build/bin/vibfused /usr/bin/vibfused
 COPY docker/vibfused.yaml /etc/vibfuse/vibfused.yaml
 USER vibfuse
-# 9787 metrics, 7878 fused-waveform TCP stream, 7879 waveform/spectrum HTTP API. The container
+# 9787 HTTP (web UI, metrics, API, live view), 7878 fused-waveform TCP stream. The container
 # listens on all interfaces (docker/vibfused.yaml) so Prometheus in the compose network can
 # scrape it; the host publishes them on loopback only (compose.yaml).
-EXPOSE 9787 7878 7879
+EXPOSE 9787 7878
 ENTRYPOINT ["/usr/bin/vibfused"]
 CMD ["--config", "/etc/vibfuse/vibfused.yaml"]

@@ -10,6 +10,7 @@
 #include <sys/resource.h>
 
 #include <prometheus/metric_family.h>
+#include <prometheus/registry.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -23,6 +24,7 @@
 #include <thread>
 
 #include "command.hpp"
+#include "live_clients.hpp"
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/daemon.hpp"
 
@@ -101,8 +103,7 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   // for the monitor's per-hop bursts (every channel hops at once); 1024 blocks (160 ms) unless
   // --publisher-queue says otherwise.
   const bool any = monitoring || stream;
-  s += any ? "outputs:\n  metrics: {listen: \"127.0.0.1:0\"}\n"
-           : "outputs:\n  metrics: {enabled: false}\n";
+  s += any ? "http: {listen: \"127.0.0.1:0\"}\noutputs:\n" : "http: {enabled: false}\noutputs:\n";
   s += "  publishers:\n    - {name: probe, type: latency-probe, queue_blocks: 1024}\n";
   if (monitoring) {
     s +=
@@ -112,7 +113,7 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   if (stream) {
     s += "    - {name: waveforms, type: stream, queue_blocks: " + std::to_string(publisher_queue) +
          ",\n"
-         "       settings: {listen: \"127.0.0.1:0\", http_listen: \"127.0.0.1:0\"}}\n";
+         "       settings: {listen: \"127.0.0.1:0\"}}\n";
   }
   // The alarms publisher logs every alarm transition; at the end of the run every stream stops
   // and trips `stream_stalled`, so the full set logs errors only.
@@ -176,6 +177,7 @@ int run(const std::vector<std::string>& args) {
   std::string publishers = "probe";
   std::string dump;
   int publisher_queue = 1024;
+  int live_clients = 0;
   for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
     if (args[i] == "--channels")
       channels = std::stoi(args[i + 1]);
@@ -191,6 +193,8 @@ int run(const std::vector<std::string>& args) {
       dump = args[i + 1];
     else if (args[i] == "--publisher-queue")
       publisher_queue = std::stoi(args[i + 1]);
+    else if (args[i] == "--live-clients")
+      live_clients = std::stoi(args[i + 1]);
     else {
       std::fprintf(stderr, "unknown option %s\n", args[i].c_str());
       return 2;
@@ -198,11 +202,12 @@ int run(const std::vector<std::string>& args) {
   }
   const bool monitoring = publishers == "full" || publishers == "monitoring";
   const bool stream = publishers == "full" || publishers == "stream";
-  if (args.size() % 2 != 0 || (publishers != "probe" && !monitoring && !stream)) {
+  if (args.size() % 2 != 0 || (publishers != "probe" && !monitoring && !stream) ||
+      (live_clients > 0 && !stream) || live_clients < 0 || live_clients > channels) {
     std::fprintf(stderr,
                  "usage: vibfuse-bench daemon [--channels N] [--rate HZ] [--seconds S] "
                  "[--speed realtime|max] [--publishers probe|full|monitoring|stream] "
-                 "[--publisher-queue BLOCKS] [--dump CSV]\n");
+                 "[--publisher-queue BLOCKS] [--dump CSV] [--live-clients N (with stream)]\n");
     return 2;
   }
   daemon::PluginRegistries reg;
@@ -231,6 +236,13 @@ int run(const std::vector<std::string>& args) {
   const double cpu0 = cpu_seconds();
   const auto t0 = std::chrono::steady_clock::now();
   d.start(*cfg);
+  // Emulated browsers' live views, one channel each (the UI's default 1000 points).
+  std::unique_ptr<bench::LiveClients> live;
+  if (live_clients > 0) {
+    std::vector<std::string> names;
+    for (int c = 0; c < live_clients; ++c) names.push_back("ch" + std::to_string(c));
+    live = std::make_unique<bench::LiveClients>(d.http().port(), names, 1000);
+  }
   const auto expected = static_cast<std::uint64_t>(channels * rate * seconds);
   auto fused = [&] {
     std::uint64_t n = 0;
@@ -271,10 +283,14 @@ int run(const std::vector<std::string>& args) {
     degraded += c.status->degraded_events.load();
   }
   const auto per_thread = thread_cpu_seconds();
+  const std::uint64_t live_frames = live ? live->frames() : 0;
+  const std::uint64_t live_polls = live ? live->polls() : 0;
+  live.reset();
+  double client_cpu = 0.0;
+  for (const auto& [s_cpu, name] : per_thread) client_cpu += name == "bench-live" ? s_cpu : 0.0;
   d.housekeeping();  // publisher counters into the registry
-  const auto pub_blocks = per_publisher(d.metrics().registry(), "vibfuse_publisher_blocks_total");
-  const auto pub_drops =
-      per_publisher(d.metrics().registry(), "vibfuse_publisher_dropped_blocks_total");
+  const auto pub_blocks = per_publisher(d.registry(), "vibfuse_publisher_blocks_total");
+  const auto pub_drops = per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
   d.stop();
   // Queue drops show up as index gaps; publisher ring drops in the daemon's counters.
   rusage ru{};
@@ -322,6 +338,15 @@ int run(const std::vector<std::string>& args) {
               wall);
   std::printf("  CPU s per signal s   %.3f (process total, all threads; %.2f CPU s)\n",
               cpu / seconds, cpu);
+  if (live_clients > 0) {
+    std::printf(
+        "  live clients         %d, %llu frames (%.1f /s each), %llu spectrum/overview answers; "
+        "their own thread %.4f CPU s per signal s; daemon without them %.4f\n",
+        live_clients, static_cast<unsigned long long>(live_frames),
+        static_cast<double>(live_frames) / wall / live_clients,
+        static_cast<unsigned long long>(live_polls), client_cpu / seconds,
+        (cpu - client_cpu) / seconds);
+  }
   std::printf("  busiest threads      ");
   for (std::size_t i = 0; i < per_thread.size() && i < 4; ++i) {
     std::printf("%s%s %.3f", i ? ", " : "", per_thread[i].second.c_str(),

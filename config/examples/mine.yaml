@@ -53,5 +53,7 @@ channels:
       drift: {quartz_corner_hz: 50, observation_var: 9.09e-4}
       denoise: {measurement_var: 9.0e-4}
 outputs:
-  metrics: {listen: 127.0.0.1:9787, window_s: 1.0}
+  metrics: {window_s: 1.0}
 logging: {level: info, journal: auto}
+
+http: {listen: 127.0.0.1:9787}   # /metrics, API, live view and web UI (docs/http.md)

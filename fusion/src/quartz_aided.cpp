@@ -73,6 +73,24 @@ class QuartzAided final : public QuartzAidedDenoiser {
     }
     prior0_ = pp;
     model_error_var_ = post_sum / ratio;
+    // The model is mean-reverting (a stable low-pass driven by noise), so the estimate of an
+    // in-band tone is shrunk a little towards 0 (-0.14 dB for a 200 Hz band at 1 kHz). An
+    // amplitude must be right in the band it is configured for: divide by the filter's gain for
+    // a constant measured by both sensors, per phase, found by running the periodic filter on it.
+    Vec s = Vec::Zero();
+    std::vector<double> g(static_cast<std::size_t>(ratio), 1.0);
+    for (int period = 0; period < 100000; ++period) {
+      double change = 0.0;
+      for (int j = 0; j < ratio; ++j) {
+        Vec sp = f_ * s;
+        if (j == 0) sp += kq_ * (1.0 - sp(0));
+        s = sp + k_[static_cast<std::size_t>(j)] * (1.0 - sp(0));
+        change = std::max(change, std::abs(s(0) - g[static_cast<std::size_t>(j)]));
+        g[static_cast<std::size_t>(j)] = s(0);
+      }
+      if (change < 1e-15) break;
+    }
+    for (int j = 0; j < ratio; ++j) inv_gain_.push_back(1.0 / g[static_cast<std::size_t>(j)]);
   }
 
   std::size_t run(std::int64_t first, std::span<double> data, const QuartzView& quartz) override {
@@ -104,7 +122,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
         }
       }
       s = sp + *k * (y - sp(0));
-      y = s(0);
+      y = s(0) * inv_gain_[static_cast<std::size_t>(phase)];
     }
     s_ = s;
     return rejected;
@@ -121,7 +139,8 @@ class QuartzAided final : public QuartzAidedDenoiser {
  private:
   Mat f_;
   int ratio_;
-  std::vector<Vec> k_;  ///< piezo gain per phase (phase 0: after the quartz update)
+  std::vector<Vec> k_;            ///< piezo gain per phase (phase 0: after the quartz update)
+  std::vector<double> inv_gain_;  ///< per phase: 1 / the filter's gain for a constant
   Vec kq_ = Vec::Zero(), k0_alone_ = Vec::Zero();
   Mat prior0_;
   double model_error_var_ = 0.0;

@@ -88,6 +88,25 @@ TEST(QuartzAided, PeriodicGainsEqualTheTimeVaryingFilterAfterConvergence) {
   Eigen::VectorXd s = Eigen::VectorXd::Unit(m.f.rows(), 0) * rec.piezo.front();
   Eigen::MatrixXd pc = m.q;
   for (int i = 0; i < 64; ++i) pc = m.f * pc * m.f.transpose() + m.q;
+  // The per-phase gain for a constant, from the time-varying filter itself run on ones.
+  std::vector<double> inv_gain(kRatio, 1.0);
+  {
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(m.f.rows());
+    Eigen::MatrixXd pk = pc;
+    for (std::size_t k = 1; k < n; ++k) {
+      c = m.f * c;
+      pk = m.f * pk * m.f.transpose() + m.q;
+      auto upd = [&](double r) {
+        const Eigen::VectorXd g = pk.col(0) / (pk(0, 0) + r);
+        c += g * (1.0 - c(0));
+        pk -= g * pk.row(0);
+        pk = 0.5 * (pk + pk.transpose()).eval();
+      };
+      if (k % kRatio == 0) upd(var1);
+      upd(var2);
+      if (k + kRatio >= n) inv_gain[k % kRatio] = 1.0 / c(0);
+    }
+  }
   double max_diff_late = 0.0, se_out = 0.0, se_raw = 0.0;
   for (std::size_t k = 1; k < n; ++k) {
     s = m.f * s;
@@ -101,7 +120,9 @@ TEST(QuartzAided, PeriodicGainsEqualTheTimeVaryingFilterAfterConvergence) {
     if (k % kRatio == 0) update(rec.x1_val[k / kRatio], var1);
     update(rec.piezo[k], var2);
     if (k >= n / 2) {
-      max_diff_late = std::max(max_diff_late, std::abs(out[k] - s(0)));
+      // The denoiser divides by its gain for a constant (per phase) so in-band amplitudes stay
+      // right; compare the time-varying filter's estimate scaled the same way.
+      max_diff_late = std::max(max_diff_late, std::abs(out[k] - s(0) * inv_gain[k % kRatio]));
       se_out += (out[k] - rec.truth[k]) * (out[k] - rec.truth[k]);
       se_raw += (rec.piezo[k] - rec.truth[k]) * (rec.piezo[k] - rec.truth[k]);
     }

@@ -107,6 +107,20 @@ TEST(JointFusion, SinesKeepTheirAmplitudeAndTimeStampsCausalAndLagged) {
   }
 }
 
+TEST(JointFusion, BandLimitedDenoiserKeepsInBandAmplitudes) {
+  // A flat quartz and a configured band: the quartz-aided denoiser runs. It is normalised by its
+  // gain for a constant, so in-band tones keep their amplitude (without that: -0.14 dB here).
+  fusion::ChannelParams p;
+  p.fs2_hz = 1000.0;
+  p.ratio = 10;
+  p.denoise.signal_bandwidth_hz = 200.0;
+  for (double f : {1.0, 10.0, 40.0, 100.0}) {
+    const ResponsePoint rp = measure_response(p, f, ResponseDrive{});
+    EXPECT_NEAR(rp.gain_db, 0.0, 0.1) << f << " Hz";
+    EXPECT_LT(std::abs(rp.delay_samples), 0.1) << f << " Hz";
+  }
+}
+
 TEST(JointFusion, LaggedOutputCarriesTheIndexOfItsMeasurement) {
   // Noise-free sine and a ramp drift: once the drift has converged, the lagged channel's
   // sample of index k is the sine at index k, as the causal channel's is. One sample of shift
