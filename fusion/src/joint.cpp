@@ -185,9 +185,7 @@ JointDesign design_joint(const ChannelParams& p, std::int64_t lag) {
 Joint::Joint(const ChannelParams& p)
     : params_(p), r_(p.ratio), lag_(lag_samples(p)), hq_(quartz_model(p)) {
   d_ = design_joint(p, lag_);
-  DriftParams dp = p.drift;
-  dp.observation_var = d_.observation_var();
-  drift_ = make_stage1(dp, p.fs2_hz / p.ratio, p.ratio);
+  drift_ = make_drift();
   // A flat quartz measures the vibration itself in the band: with a band to keep, the denoiser
   // takes the quartz samples too (quartz_aided.hpp). A modelled roll-off would need its states
   // in the signal model; there the piezo-only stage 2 runs after the joint correction.
@@ -207,6 +205,12 @@ Joint::Joint(const ChannelParams& p)
   p_val_.assign(kLowRing, 0.0);
   x1_tag_.assign(kLowRing, kNone);
   p_tag_.assign(kLowRing, kNone);
+}
+
+std::unique_ptr<Stage1> Joint::make_drift() const {
+  DriftParams dp = params_.drift;
+  dp.observation_var = d_.observation_var();
+  return make_stage1(dp, params_.fs2_hz / params_.ratio, params_.ratio);
 }
 
 void Joint::update_low(std::int64_t k1, double x1) {
@@ -242,10 +246,9 @@ void Joint::restart(std::int64_t first_k2) {
     have_x1_ = have_p_ = false;
     next_obs_ = 0;
     std::fill(acc_.begin(), acc_.end(), 0.0);
-    DriftParams dp = params_.drift;
-    dp.observation_var = d_.observation_var();
-    drift_ = make_stage1(dp, params_.fs2_hz / params_.ratio, params_.ratio);
+    drift_ = make_drift();  // a clock restart, not the per-sample path
   }
+  if (denoiser_) denoiser_->reset();
   have_high_ = true;
   mark_missing(first_k2 - lag_, first_k2);  // the lag line starts empty
   next_emit_ = first_k2 - lag_;
@@ -263,6 +266,7 @@ void Joint::jump(std::int64_t first_k2) {
     acc_[static_cast<std::size_t>(k) & mask_] = 0.0;  // never emitted: free the slots
   }
   mark_missing(std::max(next_k2_, first_k2 - lag_), first_k2);
+  if (denoiser_) denoiser_->reset();  // its history ends at the gap
   next_emit_ = first_k2 - lag_;
   next_k2_ = valid_from_ = first_k2;
   hq_primed_ = false;

@@ -83,6 +83,7 @@ class Joint {
   }
 
  private:
+  [[nodiscard]] std::unique_ptr<Stage1> make_drift() const;
   void restart(std::int64_t first_k2);
   void jump(std::int64_t first_k2);
   void mark_missing(std::int64_t from, std::int64_t to);
