@@ -132,6 +132,10 @@ const Schema<FusionConfig>& FusionConfig::schema() {
                          "causal. The lag buys the quartz's low-band noise (docs/fusion.md).",
                   .min = 0,
                   .max = 1})
+          .field("noise_window_s", &FusionConfig::noise_window_s,
+                 {.doc = "joint: window over which both sensors' noise densities are estimated "
+                         "from the innovations, s (0: off); vibfuse_channel_sensor_noise_density.",
+                  .min = 0})
           .field("drift", &FusionConfig::drift, {.doc = "Stage 1: drift estimation."})
           .field("denoise", &FusionConfig::denoise, {.doc = "Stage 2: denoising."});
   return s;
@@ -312,7 +316,7 @@ void parse_labels(ChannelConfig& ch, const Context& c) {
     // The daemon's and the monitoring publisher's own label names (docs/metrics.md).
     if (key == "channel" || key == "stream" || key == "reason" || key == "source" ||
         key == "publisher" || key == "indicator" || key == "alarm" || key == "level" ||
-        key == "defect") {
+        key == "defect" || key == "sensor") {
       kc.error(kv.first, "'" + key + "' is set by the daemon and cannot be a static label");
       continue;
     }
@@ -542,6 +546,7 @@ fusion::ChannelParams channel_params(const ChannelConfig& ch, double fs_high_hz)
   p.method = ch.fusion.method == "two_stage" ? fusion::FusionMethod::two_stage
                                              : fusion::FusionMethod::joint;
   p.lag_s = ch.fusion.lag_s;
+  p.noise_window_s = ch.fusion.noise_window_s;
   if (d.observation == "point" || (d.observation == "auto" && d.method == "faithful")) {
     p.drift.observation = fusion::DriftObservation::point;
   } else {

@@ -129,6 +129,10 @@ class MetricsBridge {
                           "Time derivative of the drift estimate.")),
         innovation_(gauge("vibfuse_channel_innovation_rms_meters_per_second_squared",
                           "RMS of the stage-1 innovations (exponential window).")),
+        noise_(gauge("vibfuse_channel_sensor_noise_density",
+                     "White-noise density of each sensor estimated by the joint fusion from its "
+                     "innovations over fusion.noise_window_s, (m/s^2)/sqrt(Hz), one-sided; NaN "
+                     "until the first window.")),
         rms_(gauge("vibfuse_channel_fused_rms_meters_per_second_squared",
                    "RMS of the fused signal over the last metrics window.")),
         peak_(gauge("vibfuse_channel_fused_peak_meters_per_second_squared",
@@ -213,6 +217,8 @@ class MetricsBridge {
       m.drift = &add(drift_, l);
       m.drift_rate = &add(drift_rate_, l);
       m.innovation = &add(innovation_, l);
+      m.noise_piezo = &add(noise_, with("sensor", "piezo"));
+      m.noise_quartz = &add(noise_, with("sensor", "quartz"));
       m.rms = &add(rms_, l);
       m.peak = &add(peak_, l);
       m.degraded = &add(degraded_, l);
@@ -257,6 +263,8 @@ class MetricsBridge {
       m.drift->Set(s.drift.load());
       m.drift_rate->Set(s.drift_rate.load());
       m.innovation->Set(s.innovation_rms.load());
+      m.noise_piezo->Set(s.noise_piezo.load());
+      m.noise_quartz->Set(s.noise_quartz.load());
       m.rms->Set(s.fused_rms.load());
       m.peak->Set(s.fused_peak.load());
       m.degraded->Set(s.degraded.load());
@@ -323,7 +331,8 @@ class MetricsBridge {
  private:
   struct ChannelMetrics {
     std::shared_ptr<ChannelStatus> status;
-    prometheus::Gauge *drift, *drift_rate, *innovation, *rms, *peak, *degraded;
+    prometheus::Gauge *drift, *drift_rate, *innovation, *noise_piezo, *noise_quartz, *rms, *peak,
+        *degraded;
     prometheus::Counter *in_high, *in_low, *fused, *drop_overlap, *drop_rejected, *drop_unpaired,
         *drop_lag_gap, *gaps_high, *gaps_low, *gap_samples_high, *gap_samples_low, *low_updates,
         *degraded_events;
@@ -362,7 +371,7 @@ class MetricsBridge {
   }
 
   prometheus::Registry& reg_;
-  prometheus::Family<prometheus::Gauge>&drift_, &drift_rate_, &innovation_, &rms_, &peak_,
+  prometheus::Family<prometheus::Gauge>&drift_, &drift_rate_, &innovation_, &noise_, &rms_, &peak_,
       &degraded_;
   prometheus::Family<prometheus::Counter>&samples_in_, &fused_, &dropped_, &gaps_, &gap_samples_,
       &low_updates_, &degraded_events_;

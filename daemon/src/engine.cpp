@@ -150,6 +150,8 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
     st.drift.store(cs.drift, kRelaxed);
     st.drift_rate.store(cs.drift_rate, kRelaxed);
     st.innovation_rms.store(cs.innovation_rms, kRelaxed);
+    st.noise_piezo.store(cs.noise_density_piezo, kRelaxed);
+    st.noise_quartz.store(cs.noise_density_quartz, kRelaxed);
     st.rejected.store(cs.rejected_samples, kRelaxed);
     st.lag_lost.store(cs.lag_lost_samples, kRelaxed);
     st.low_updates.store(cs.low_updates, kRelaxed);

@@ -164,11 +164,15 @@ JointDesign design_joint(const ChannelParams& p, std::int64_t lag) {
     }
     return s;
   };
-  double sum_k2 = 0.0;
-  for (std::int64_t j = j_min; j <= j_max; ++j) sum_k2 += kappa(j) * kappa(j);
-  d.var_piezo = var2 * sum_k2;
+  for (std::int64_t j = j_min; j <= j_max; ++j) {
+    d.piezo_lag0 += kappa(j) * kappa(j);
+    d.piezo_lag1 += kappa(j) * kappa(j + r);  // the next observation, r samples later
+  }
+  d.var_piezo = var2 * d.piezo_lag0;
   const double a = d.quartz_tap;
-  d.var_quartz = d.point ? var1 : var1 * ((1.0 - 2.0 * a) * (1.0 - 2.0 * a) + 2.0 * a * a);
+  d.quartz_lag0 = d.point ? 1.0 : (1.0 - 2.0 * a) * (1.0 - 2.0 * a) + 2.0 * a * a;
+  d.quartz_lag1 = d.point ? 0.0 : 2.0 * a * (1.0 - 2.0 * a);
+  d.var_quartz = var1 * d.quartz_lag0;
   // Sample r k1 + j may use data up to r k1 + j + lag, and the observation is complete at
   // r k1 + t_rel: only offsets j >= t_rel - lag can be corrected.
   d.j_first = std::max(j_min, d.t_rel - lag);
@@ -186,6 +190,10 @@ Joint::Joint(const ChannelParams& p)
     : params_(p), r_(p.ratio), lag_(lag_samples(p)), hq_(quartz_model(p)) {
   d_ = design_joint(p, lag_);
   drift_ = make_drift();
+  if (!std::isfinite(p.noise_window_s) || p.noise_window_s < 0.0) {
+    bad("noise_window_s must be >= 0 s (got " + std::to_string(p.noise_window_s) + ")");
+  }
+  noise_window_ = std::llround(p.noise_window_s * p.fs2_hz / p.ratio);
   // A flat quartz measures the vibration itself in the band: with a band to keep, the denoiser
   // takes the quartz samples too (quartz_aided.hpp). A modelled roll-off would need its states
   // in the signal model; there the piezo-only stage 2 runs after the joint correction.
@@ -377,6 +385,7 @@ void Joint::apply(std::int64_t k1, double o) {
     return;
   }
   record_update(stats_, *drift_, k1, o, params_.ratio);
+  if (noise_window_ > 0) estimate_noise(k1);
   const double s = drift_->last_innovation_var();
   if (d_.noise_gain.empty() || !(s > 0.0)) return;
   const double scale = drift_->last_innovation() / s;
@@ -388,6 +397,41 @@ void Joint::apply(std::int64_t k1, double o) {
     acc_[static_cast<std::size_t>(k) & mask_] +=
         d_.noise_gain[static_cast<std::size_t>(k - base)] * scale;
   }
+}
+
+void Joint::estimate_noise(std::int64_t k1) {
+  // The observation noise is not white across observations: one observation's piezo kernel
+  // overlaps the next one's (the quartz model's impulse response, or the window's shared end
+  // sample) and the 3-tap quartz filter overlaps too. Its covariances at lags 0 and 1 are
+  // s2 (piezo_lag0, piezo_lag1) + s1 (quartz_lag0, quartz_lag1); the innovations show the same
+  // (the drift's bandwidth is far below fs1, so it takes out only a sliver of either), plus the
+  // drift's own predicted variance h P h' at lag 0.
+  const double e = drift_->last_innovation();
+  const double hph = drift_->last_innovation_var() - d_.observation_var();
+  noise_s0_ += e * e;
+  noise_hph_ += hph;
+  ++noise_n_;
+  if (prev_k1_ == k1 - 1) {
+    noise_s1_ += e * prev_innov_;
+    ++noise_n1_;
+  }
+  prev_innov_ = e;
+  prev_k1_ = k1;
+  if (noise_n_ < noise_window_) return;
+  const double c0 = noise_s0_ / static_cast<double>(noise_n_) -
+                    std::max(0.0, noise_hph_ / static_cast<double>(noise_n_));
+  const double c1 = noise_n1_ > 0 ? noise_s1_ / static_cast<double>(noise_n1_) : 0.0;
+  // [p0 q0; p1 q1] [s2; s1] = [c0; c1]
+  const double det = d_.piezo_lag0 * d_.quartz_lag1 - d_.quartz_lag0 * d_.piezo_lag1;
+  if (std::abs(det) > 1e-12 * d_.piezo_lag0 * d_.quartz_lag0) {
+    const double v2 = (c0 * d_.quartz_lag1 - d_.quartz_lag0 * c1) / det;
+    const double v1 = (d_.piezo_lag0 * c1 - d_.piezo_lag1 * c0) / det;
+    const double fs2 = params_.fs2_hz, fs1 = params_.fs2_hz / params_.ratio;
+    stats_.noise_density_piezo = v2 > 0.0 ? std::sqrt(2.0 * v2 / fs2) : 0.0;
+    stats_.noise_density_quartz = v1 > 0.0 ? std::sqrt(2.0 * v1 / fs1) : 0.0;
+  }
+  noise_n_ = noise_n1_ = 0;
+  noise_s0_ = noise_s1_ = noise_hph_ = 0.0;
 }
 
 void Joint::emit_until(std::int64_t end) {

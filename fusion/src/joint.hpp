@@ -17,6 +17,7 @@
 // drift has converged, docs/fusion.md).
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <span>
 #include <vector>
@@ -46,6 +47,10 @@ struct JointDesign {
   std::vector<double> noise_gain;
   double var_piezo = 0.0;   ///< piezo share of R, unit^2
   double var_quartz = 0.0;  ///< quartz share of R, unit^2
+  // The observation noise's covariance at lags 0 and 1 (low-rate samples) per unit of each
+  // sensor's variance: lag 0 sum kappa^2 and sum q^2, lag 1 sum kappa(j) kappa(j + r) and
+  // sum q_m q_(m+1). Two equations that give both variances from the innovations.
+  double piezo_lag0 = 0.0, piezo_lag1 = 0.0, quartz_lag0 = 0.0, quartz_lag1 = 0.0;
   [[nodiscard]] double observation_var() const { return var_piezo + var_quartz; }
 };
 
@@ -91,6 +96,7 @@ class Joint {
   void observation_point(std::int64_t k, double y);
   void observe_ready();
   void apply(std::int64_t k1, double o);
+  void estimate_noise(std::int64_t k1);
   void emit_until(std::int64_t end);
 
   ChannelParams params_;
@@ -114,6 +120,13 @@ class Joint {
   // Output span of the running process() call (emission writes to it), else empty.
   std::span<double> out_;
   std::int64_t out_first_ = 0;
+
+  // Noise estimation: sums over the running window of innovations.
+  std::int64_t noise_window_ = 0;  ///< updates per window; 0 = off
+  std::int64_t noise_n_ = 0, noise_n1_ = 0;
+  double noise_s0_ = 0.0, noise_s1_ = 0.0, noise_hph_ = 0.0;
+  double prev_innov_ = 0.0;
+  std::int64_t prev_k1_ = std::numeric_limits<std::int64_t>::min();
 
   // Low-rate rings, indexed by k1 & low_mask_, tagged with k1 (gaps and late data).
   std::size_t low_mask_ = 0;

@@ -107,6 +107,31 @@ TEST(JointFusion, SinesKeepTheirAmplitudeAndTimeStampsCausalAndLagged) {
   }
 }
 
+TEST(JointFusion, EstimatesBothSensorsNoiseFromTheInnovations) {
+  // `mine` with and without vibration, and with the configured noise 2x and 0.5x off: the
+  // estimates come from the data (the innovations' covariance at lags 0 and 1), not the config.
+  for (double scale : {1.0, 0.0}) {
+    for (double wrong : {1.0, 2.0, 0.5}) {
+      ScenarioSpec spec;
+      spec.name = "mine";
+      spec.duration_s = 130.0;
+      spec.signal_scale = scale;
+      const ScenarioInfo info = Scenario::make(spec)->info();
+      auto p = method_params(Method::vibfuse, info);
+      p.denoise.measurement_var *= wrong * wrong;
+      p.drift.observation_var *= wrong * wrong;
+      const Trace t = run_method(Method::vibfuse, spec, p);
+      const double piezo = std::sqrt(2.0 / info.fs2_hz) * info.noise2_std;
+      const double quartz = std::sqrt(2.0 / info.fs1_hz) * info.noise1_std;
+      std::printf("signal x%g, config x%g: piezo %.4g (true %.4g), quartz %.4g (true %.4g)\n",
+                  scale, wrong, t.stats.noise_density_piezo, piezo, t.stats.noise_density_quartz,
+                  quartz);
+      EXPECT_NEAR(t.stats.noise_density_piezo / piezo, 1.0, 0.1) << scale << " " << wrong;
+      EXPECT_NEAR(t.stats.noise_density_quartz / quartz, 1.0, 0.1) << scale << " " << wrong;
+    }
+  }
+}
+
 TEST(JointFusion, BandLimitedDenoiserKeepsInBandAmplitudes) {
   // A flat quartz and a configured band: the quartz-aided denoiser runs. It is normalised by its
   // gain for a constant, so in-band tones keep their amplitude (without that: -0.14 dB here).

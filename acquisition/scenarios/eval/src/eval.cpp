@@ -172,6 +172,7 @@ Trace run_method(Method m, const ScenarioSpec& spec_in,
       if (k2 + i >= lag) t.output[k2 + i - lag] = out[i];
     }
   }
+  t.stats = ch.stats();
   // The last `lag` samples were still in the lag line when the input ended.
   for (auto* v : {&t.output, &t.truth, &t.x2, &t.true_drift, &t.drift_estimate}) v->resize(n - lag);
 

@@ -9,6 +9,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <thread>
@@ -27,16 +28,19 @@ struct ChannelStatus {
   std::atomic<double> drift{0.0};           ///< m/s^2
   std::atomic<double> drift_rate{0.0};      ///< m/s^3
   std::atomic<double> innovation_rms{0.0};  ///< m/s^2
-  std::atomic<double> fused_rms{0.0};       ///< over the last complete window, m/s^2
-  std::atomic<double> fused_peak{0.0};      ///< max |x| over the last complete window, m/s^2
-  std::atomic<std::uint64_t> windows{0};    ///< complete windows so far
-  std::atomic<std::uint64_t> high_in{0};    ///< high-rate samples received
-  std::atomic<std::uint64_t> low_in{0};     ///< low-rate samples received
-  std::atomic<std::uint64_t> fused{0};      ///< samples fused and output
-  std::atomic<std::uint64_t> rejected{0};   ///< non-finite inputs rejected by the filter
-  std::atomic<std::uint64_t> lag_lost{0};   ///< lagged samples lost at a piezo gap (fusion)
-  std::atomic<std::uint64_t> overlap{0};    ///< samples dropped: index went backwards
-  std::atomic<std::uint64_t> unpaired{0};   ///< low samples whose partner was lost
+  /// Estimated white-noise density of each sensor, (m/s^2)/sqrt(Hz); NaN until estimated.
+  std::atomic<double> noise_piezo{std::numeric_limits<double>::quiet_NaN()};
+  std::atomic<double> noise_quartz{std::numeric_limits<double>::quiet_NaN()};
+  std::atomic<double> fused_rms{0.0};      ///< over the last complete window, m/s^2
+  std::atomic<double> fused_peak{0.0};     ///< max |x| over the last complete window, m/s^2
+  std::atomic<std::uint64_t> windows{0};   ///< complete windows so far
+  std::atomic<std::uint64_t> high_in{0};   ///< high-rate samples received
+  std::atomic<std::uint64_t> low_in{0};    ///< low-rate samples received
+  std::atomic<std::uint64_t> fused{0};     ///< samples fused and output
+  std::atomic<std::uint64_t> rejected{0};  ///< non-finite inputs rejected by the filter
+  std::atomic<std::uint64_t> lag_lost{0};  ///< lagged samples lost at a piezo gap (fusion)
+  std::atomic<std::uint64_t> overlap{0};   ///< samples dropped: index went backwards
+  std::atomic<std::uint64_t> unpaired{0};  ///< low samples whose partner was lost
   std::atomic<std::uint64_t> high_gaps{0};
   std::atomic<std::uint64_t> high_gap_samples{0};
   std::atomic<std::uint64_t> low_gaps{0};

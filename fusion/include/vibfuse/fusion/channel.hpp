@@ -114,6 +114,10 @@ struct ChannelParams {
   /// joint: fixed lag of the output, s; 0 = causal. Must be a whole number of high-rate
   /// samples. A fused sample keeps the index of its measurement: the lag is publish delay.
   double lag_s = 0.0;
+  /// joint: window over which both sensors' white-noise levels are estimated from the
+  /// innovations (ChannelStats::noise_density_*), s; 0 = off. A rising floor is a failing
+  /// sensor or cable.
+  double noise_window_s = 60.0;
   DriftParams drift;
   DenoiseParams denoise;
 };
@@ -131,6 +135,10 @@ struct ChannelStats {
   /// joint with a lag: samples still in the lag line when a gap in the piezo stream arrived
   /// and whose place fell before the next output block (at most the lag per gap)
   std::uint64_t lag_lost_samples = 0;
+  /// joint: white-noise density of each sensor estimated over the last complete window of
+  /// ChannelParams::noise_window_s, unit/sqrt(Hz) (one-sided); NaN until the first window.
+  double noise_density_piezo = std::numeric_limits<double>::quiet_NaN();
+  double noise_density_quartz = std::numeric_limits<double>::quiet_NaN();
 };
 
 class Stage1;

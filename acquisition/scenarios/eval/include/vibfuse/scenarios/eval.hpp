@@ -45,6 +45,8 @@ struct Trace {
   /// faithful on a polynomial-drift scenario: final estimate of c_1..c_q (unit/s^k), recovered
   /// exactly from drift_at() at q instants (the estimate is a polynomial without constant term).
   std::vector<double> drift_coeffs;
+  /// The channel's counters and estimates at the end of the run (empty for sensor1).
+  fusion::ChannelStats stats;
 };
 
 /// Generates spec (output forced to calibrated) for its duration and runs `m` over it.
