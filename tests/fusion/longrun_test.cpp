@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <Eigen/Dense>
 
+#include "vibfuse/fusion/channel.hpp"
 #include "vibfuse/fusion/stages.hpp"
 
 namespace vibfuse::fusion {
@@ -112,6 +113,86 @@ TEST(LongRun, ThirtyDaysProductionStaysHealthyFaithfulDoesNot) {
   for (int d = 20; d < days; ++d)
     f_late = std::max(f_late, tf.day_err[static_cast<std::size_t>(d)]);
   EXPECT_GT(f_late, 3.0 * late);
+}
+
+TEST(LongRun, ThirtyDaysJointStaysHealthy) {
+  // The joint channel with its defaults (q = 4, process noise 1e-15) for 30 simulated days, at
+  // low rates so that it runs in a second: fs2 = 8 Hz, r = 4, a quartz with a 2nd-order 0.5 Hz
+  // roll-off (point observation, noise correction active), a 1 s lag. A daily thermal cycle,
+  // an offset and a creep on the piezo; a 0.3 Hz tone; white noise on both sensors, the piezo's
+  // (6 mm/s^2) chosen so that both sensors weigh in the observation as on `mine` (at r = 4 the
+  // quartz model passes a 32x larger share of the piezo noise than at r = 128). Per day: the
+  // drift error and the fused error must stay flat, the noise estimates right.
+  constexpr double fs2 = 8.0;
+  constexpr int r = 4;
+  ChannelParams p;
+  p.fs2_hz = fs2;
+  p.ratio = r;
+  p.lag_s = 1.0;  // 8 samples
+  p.drift.quartz_corner_hz = 0.5;
+  p.drift.anchor_period_s = 600.0;
+  constexpr double s1 = 0.003, s2 = 0.006;
+  p.drift.observation_var = s1 * s1 + s2 * s2;
+  p.denoise.measurement_var = s2 * s2;
+  p.noise_window_s = 86400.0;
+  Channel c(p);
+  const auto lag = static_cast<std::size_t>(c.lag_samples());
+  SosCascade quartz(butterworth_lowpass(2, 0.5, fs2), 1);
+  quartz.prime(0.0);
+  std::mt19937_64 rng(77);
+  std::normal_distribution<double> n1(0.0, s1), n2(0.0, s2);
+  auto drift = [](double t) {
+    return 0.02 + 0.05 * std::sin(2.0 * std::numbers::pi * t / 86400.0) + 2e-8 * t;
+  };
+  const std::int64_t per_day = 86400 * 8;
+  const int days = 30;
+  std::vector<double> day_drift(days, 0.0), day_err(days, 0.0);
+  std::vector<double> truth_ring(64, 0.0), x2(r), out(r);
+  for (std::int64_t k2 = 0; k2 < per_day * days; k2 += r) {
+    double x1 = 0.0;
+    for (int i = 0; i < r; ++i) {
+      const std::int64_t k = k2 + i;
+      const double t = static_cast<double>(k) / fs2;
+      const double v = 0.2 * std::sin(2.0 * std::numbers::pi * 0.3 * t);
+      truth_ring[static_cast<std::size_t>(k) % truth_ring.size()] = v;
+      x2[static_cast<std::size_t>(i)] = v + drift(t) + n2(rng);
+      const double q = quartz.step(v);
+      if (i == 0) x1 = q + n1(rng);
+    }
+    c.update_low(k2 / r, x1, x2[0]);
+    c.process(k2, x2, out);
+    const auto day = static_cast<std::size_t>(k2 / per_day);
+    const double t = static_cast<double>(k2) / fs2;
+    day_drift[day] += std::abs(c.drift_at(k2) - drift(t)) / static_cast<double>(per_day / r);
+    for (int i = 0; i < r; ++i) {
+      const std::int64_t idx = k2 + i - static_cast<std::int64_t>(lag);  // out[i]'s index
+      if (idx < 0) continue;
+      const double e = out[static_cast<std::size_t>(i)] -
+                       truth_ring[static_cast<std::size_t>(idx) % truth_ring.size()];
+      day_err[day] += e * e / static_cast<double>(per_day);
+    }
+  }
+  for (int d : {0, 1, 9, 19, 29}) {
+    std::printf("joint day %2d: mean |drift error| %.3e, fused error RMS %.4f\n", d + 1,
+                day_drift[static_cast<std::size_t>(d)],
+                std::sqrt(day_err[static_cast<std::size_t>(d)]));
+  }
+  const auto s = c.stats();
+  std::printf("noise estimates: piezo %.4g (true %.4g), quartz %.4g (true %.4g)\n",
+              s.noise_density_piezo, std::sqrt(2.0 / fs2) * s2, s.noise_density_quartz,
+              std::sqrt(2.0 / (fs2 / r)) * s1);
+  double late_drift = 0.0, late_err = 0.0;
+  for (int d = 20; d < days; ++d) {
+    late_drift = std::max(late_drift, day_drift[static_cast<std::size_t>(d)]);
+    late_err = std::max(late_err, day_err[static_cast<std::size_t>(d)]);
+  }
+  EXPECT_LT(late_drift, 1.5 * day_drift[1] + 1e-3);  // not growing
+  EXPECT_LT(late_drift, 0.01);                       // well below the 0.05 daily swing
+  EXPECT_LT(std::sqrt(late_err), s2);                // below the piezo's own noise
+  EXPECT_LT(late_err, 1.2 * day_err[1]);             // not growing
+  EXPECT_NEAR(s.noise_density_piezo / (std::sqrt(2.0 / fs2) * s2), 1.0, 0.1);
+  EXPECT_NEAR(s.noise_density_quartz / (std::sqrt(2.0 / (fs2 / r)) * s1), 1.0, 0.1);
+  EXPECT_EQ(s.rejected_samples, 0u);
 }
 
 }  // namespace
