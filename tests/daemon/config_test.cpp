@@ -349,6 +349,38 @@ TEST(DaemonConfig, SameFilterDetectsSettingChanges) {
                            cb.channels[0], *cb.find_stream("hi"), *cb.find_stream("lo")));
 }
 
+// A repeated key would otherwise vanish silently (yaml-cpp keeps one of the two): a second
+// top-level `channels:`, or a label given twice in a flow map. Each is an error at the second
+// occurrence that also names the first.
+TEST(DaemonConfig, DuplicateKeysAreErrorsNamingBothPositions) {
+  struct Case {
+    std::string text;
+    std::string key_path;
+    std::string first;   ///< text at the first occurrence
+    std::string second;  ///< text at the second occurrence
+  };
+  const std::vector<Case> cases{
+      {kGood + "channels:\n  - {name: c2, high: hi, low: lo, ratio: 128}\n", "channels",
+       "channels:", "channels:\n  - {name: c2"},
+      {replace(kGood, "labels: {machine: m1, point: de, axis: x}",
+               "labels: {machine: m1, point: de, axis: x, machine: m2}"),
+       "channels[0].labels.machine", "machine: m1", "machine: m2"},
+  };
+  for (const auto& c : cases) {
+    const auto r = load(c.text);
+    EXPECT_FALSE(r.cfg) << c.key_path;
+    const auto* d = find(r, c.key_path);
+    ASSERT_NE(d, nullptr) << all(r);
+    const auto first = where(c.text, c.first);
+    const auto second = where(c.text, c.second);
+    EXPECT_EQ(d->mark.line, second.line) << c.key_path;
+    EXPECT_EQ(d->mark.column, second.column) << c.key_path;
+    const std::string first_at =
+        "first at test.yaml:" + std::to_string(first.line) + ":" + std::to_string(first.column);
+    EXPECT_NE(d->message.find(first_at), std::string::npos) << d->message;
+  }
+}
+
 // Every shipped example must validate against the plugins compiled into vibfused.
 TEST(DaemonConfig, ShippedExamplesValidate) {
   PluginRegistries reg;

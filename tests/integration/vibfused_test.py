@@ -408,6 +408,72 @@ class VibfusedTest(unittest.TestCase):
         self.assertTrue(any(re.match(re.escape(bad) + r":\d+:\d+: channels\[0\]\.ratio: ", l)
                             for l in lines), p.stderr)
 
+    def bad_config_paths(self):
+        """A directory, a FIFO and a file over 16 MiB, each with the reason vibfused must name.
+        (The unreadable file is covered in tests/config/load_test.cpp, which can drop root.)"""
+        directory = os.path.join(self.tmp, "conf.d")
+        os.mkdir(directory)
+        fifo = os.path.join(self.tmp, "fifo.yaml")
+        os.mkfifo(fifo)
+        big = os.path.join(self.tmp, "big.yaml")
+        with open(big, "w") as f:
+            f.write("sources: []\n")
+        os.truncate(big, 16 * 1024 * 1024 + 1)  # sparse
+        return [(directory, "is a directory"), (fifo, "is a FIFO, not a regular file"),
+                (big, "over the limit of 16 MiB")]
+
+    def test_check_config_refuses_bad_paths(self):
+        for path, reason in self.bad_config_paths():
+            p = subprocess.run([VIBFUSED, "--check-config", path], capture_output=True,
+                               text=True, timeout=30)
+            self.assertEqual(p.returncode, 1, (path, p.stderr))
+            lines = p.stderr.strip().splitlines()
+            self.assertEqual(len(lines), 1, p.stderr)
+            self.assertTrue(lines[0].startswith(path + ":"), lines[0])
+            self.assertIn(reason, lines[0])
+
+    def test_start_refuses_bad_paths(self):
+        for path, reason in self.bad_config_paths():
+            p = subprocess.run([VIBFUSED, "--config", path], capture_output=True, text=True,
+                               timeout=30)
+            self.assertEqual(p.returncode, 1, (path, p.stderr))
+            lines = p.stderr.strip().splitlines()
+            # The reason, then the verdict; no exception text, no abort.
+            self.assertEqual(len(lines), 2, p.stderr)
+            self.assertTrue(lines[0].startswith(path + ":"), lines[0])
+            self.assertIn(reason, lines[0])
+            self.assertIn("configuration invalid, not starting", lines[1])
+
+    @staticmethod
+    def reload_errors(d):
+        return metric(d.metrics() or "", "vibfuse_config_reloads_total", {"result": "error"})
+
+    def test_sighup_reload_of_bad_paths_keeps_running(self):
+        d = self.start()
+        self.assertIsNotNone(d.wait_metric("vibfuse_channel_samples_fused_total"), d.logs())
+        good = d.path + ".good"
+        os.rename(d.path, good)
+        for n, (path, reason) in enumerate(self.bad_config_paths(), start=1):
+            os.rename(path, d.path)
+            d.proc.send_signal(signal.SIGHUP)
+            self.assertTrue(wait_for(lambda: d.logs().count("reload rejected") == n, 10),
+                            d.logs())
+            self.assertIn(reason, d.logs())
+            self.assertIsNone(d.proc.poll(), "daemon must keep running:\n" + d.logs())
+            self.assertTrue(wait_for(lambda: self.reload_errors(d) == n, 10),
+                            self.reload_errors(d))
+            os.rename(d.path, path)
+        alpha = {"channel": "alpha"}
+        a = metric(d.metrics(), "vibfuse_channel_samples_fused_total", alpha)
+        time.sleep(0.6)
+        self.assertGreater(metric(d.metrics(), "vibfuse_channel_samples_fused_total", alpha), a,
+                           "still fusing on the old configuration")
+        self.assertNotIn("terminate called", d.logs())
+        # The file back in place reloads as usual.
+        os.rename(good, d.path)
+        d.proc.send_signal(signal.SIGHUP)
+        self.assertTrue(d.wait_log("reloaded:"), d.logs())
+
     def test_version_and_help(self):
         p = subprocess.run([VIBFUSED, "--version"], capture_output=True, text=True, timeout=10)
         self.assertEqual(p.returncode, 0)
