@@ -2,7 +2,9 @@
 #include <signal.h>
 #include <spdlog/spdlog.h>
 
+#include <array>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -25,7 +27,8 @@ void usage(FILE* out) {
                "       vibfused --config-reference  print the settings reference (Markdown)\n"
                "       vibfused --version | --help\n"
                "Signals: SIGTERM/SIGINT stop, SIGHUP reloads FILE (an invalid file is logged and\n"
-               "the running configuration kept). Documentation: docs/daemon.md, docs/config.md.\n");
+               "the running configuration kept); SIGUSR1/2, SIGALRM, SIGVTALRM, SIGPOLL, SIGPWR\n"
+               "are logged and ignored. Documentation: docs/daemon.md, docs/config.md.\n");
 }
 
 std::optional<DaemonConfig> load(const std::string& path, const PluginRegistries& reg,
@@ -36,15 +39,24 @@ std::optional<DaemonConfig> load(const std::string& path, const PluginRegistries
   return cfg;
 }
 
-int run(const std::string& path, const PluginRegistries& reg) {
-  // Signals are taken synchronously by the main loop; block them before any thread starts so
-  // every thread inherits the mask.
+/// Signals that would end the process by default and that vibfused has no use for: taken by the
+/// main loop and logged as ignored, so a stray `kill -USR1` (or an alarm from a library) never
+/// kills the daemon silently. SIGQUIT keeps its core-dumping default on purpose (a debugging aid).
+constexpr std::array kIgnoredSignals{SIGUSR1, SIGUSR2, SIGALRM, SIGVTALRM, SIGPOLL, SIGPWR};
+
+/// Every signal the main loop takes with sigtimedwait.
+sigset_t handled_signals() {
   sigset_t set;
   sigemptyset(&set);
-  sigaddset(&set, SIGTERM);
-  sigaddset(&set, SIGINT);
-  sigaddset(&set, SIGHUP);
-  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  for (const int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&set, s);
+  for (const int s : kIgnoredSignals) sigaddset(&set, s);
+  return set;
+}
+
+int run(const std::string& path, const PluginRegistries& reg) {
+  // main() blocked these signals before anything else; one arriving while the configuration
+  // loads or the daemon starts stays pending and is taken by the loop below.
+  const sigset_t set = handled_signals();
 
   std::string errors;
   auto cfg = load(path, reg, errors);
@@ -106,6 +118,10 @@ int run(const std::string& path, const PluginRegistries& reg) {
       spdlog::info("stopped");
       spdlog::default_logger()->flush();
       return 0;
+    }
+    if (sig > 0 && sig != SIGHUP && sigismember(&set, sig) == 1) {
+      spdlog::warn("{} (signal {}) from pid {}: ignored, no action is defined for it",
+                   strsignal(sig), sig, static_cast<long>(info.si_pid));
     }
     if (sig == SIGHUP) {
       spdlog::info("SIGHUP: reloading {}", path);
@@ -198,6 +214,14 @@ void print_reference() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // First of all, before any library call or thread: the daemon's signals are blocked (taken
+  // synchronously by the main loop), so SIGTERM or SIGHUP in the first milliseconds after start
+  // no longer kill the process with their default action. Threads inherit the mask. SIGPIPE is
+  // ignored: a peer closing a socket is an error return, never a reason to exit.
+  const sigset_t daemon_signals = handled_signals();
+  sigset_t original_mask;
+  pthread_sigmask(SIG_BLOCK, &daemon_signals, &original_mask);
+  std::signal(SIGPIPE, SIG_IGN);
   std::string config_path;
   std::string check_path;
   for (int i = 1; i < argc; ++i) {
@@ -228,6 +252,9 @@ int main(int argc, char** argv) {
   PluginRegistries reg;
   register_builtin_plugins(reg);
   if (!check_path.empty()) {
+    // --check-config is an ordinary tool: it gets the default signal actions back, so a SIGTERM
+    // ends it as it would any command.
+    pthread_sigmask(SIG_SETMASK, &original_mask, nullptr);
     std::string errors;
     auto cfg = load(check_path, reg, errors);
     if (!cfg) {

@@ -11,7 +11,8 @@ foreach(t metrics_move_and_pass_promtool prometheus_scrapes_it sighup_reload_val
           sigterm_exits_zero_within_one_second systemd_notify_protocol
           watchdog_stops_when_fusion_stalls check_config version_and_help
           check_config_refuses_bad_paths start_refuses_bad_paths
-          sighup_reload_of_bad_paths_keeps_running)
+          sighup_reload_of_bad_paths_keeps_running early_and_unused_signals_do_not_kill
+          early_sigterm_stops_cleanly)
   add_test(NAME integration.vibfused.${t}
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/vibfused_test.py
                    $<TARGET_FILE:vibfused> VibfusedTest.test_${t})

@@ -474,6 +474,53 @@ class VibfusedTest(unittest.TestCase):
         d.proc.send_signal(signal.SIGHUP)
         self.assertTrue(d.wait_log("reloaded:"), d.logs())
 
+    @staticmethod
+    def blocked(pid, sig):
+        """Whether `sig` is in the process's blocked mask (/proc/PID/status, SigBlk)."""
+        try:
+            with open("/proc/%d/status" % pid) as f:
+                for line in f:
+                    if line.startswith("SigBlk:"):
+                        return (int(line.split()[1], 16) >> (int(sig) - 1)) & 1 == 1
+        except OSError:
+            pass
+        return False
+
+    def test_early_and_unused_signals_do_not_kill(self):
+        # SIGHUP and the signals vibfused has no use for, sent at the first instant the process
+        # shows a signal mask (polled as fast as Python can), i.e. while it is still loading
+        # its configuration: all are taken, none kills it.
+        unused = (signal.SIGUSR1, signal.SIGUSR2, signal.SIGALRM)
+        d = self.start()
+        self.assertTrue(wait_for(lambda: self.blocked(d.proc.pid, signal.SIGHUP), 5, 0.0002),
+                        d.logs())
+        for s in (signal.SIGHUP,) + unused + (signal.SIGPIPE,):
+            d.proc.send_signal(s)
+        self.assertIsNotNone(d.wait_metric("vibfuse_channel_samples_fused_total"), d.logs())
+        self.assertTrue(d.wait_log("reloaded:"), d.logs())
+        for s in unused:
+            self.assertTrue(d.wait_log("(signal %d) from pid" % s), d.logs())
+        # And while running: each is logged as ignored, the daemon keeps fusing.
+        for s in unused:
+            d.proc.send_signal(s)
+            self.assertTrue(wait_for(lambda: d.logs().count("(signal %d) from pid" % s) == 2,
+                                     10), d.logs())
+        d.proc.send_signal(signal.SIGPIPE)
+        alpha = {"channel": "alpha"}
+        a = metric(d.metrics(), "vibfuse_channel_samples_fused_total", alpha)
+        time.sleep(0.6)
+        self.assertGreater(metric(d.metrics(), "vibfuse_channel_samples_fused_total", alpha), a)
+        self.assertIsNone(d.proc.poll(), d.logs())
+        self.assertIn("ignored", d.logs())
+
+    def test_early_sigterm_stops_cleanly(self):
+        d = self.start()
+        self.assertTrue(wait_for(lambda: self.blocked(d.proc.pid, signal.SIGTERM), 5, 0.0002),
+                        d.logs())
+        d.proc.send_signal(signal.SIGTERM)
+        self.assertEqual(d.proc.wait(20), 0, d.logs())
+        self.assertIn("stopped", d.logs())
+
     def test_version_and_help(self):
         p = subprocess.run([VIBFUSED, "--version"], capture_output=True, text=True, timeout=10)
         self.assertEqual(p.returncode, 0)
