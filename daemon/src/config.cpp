@@ -5,6 +5,7 @@
 #include <cmath>
 #include <regex>
 #include <set>
+#include <unordered_map>
 
 #include "vibfuse/acquisition/host.hpp"
 
@@ -245,20 +246,35 @@ bool name_is(const YAML::Node& item, const std::string& name) {
   return n.IsScalar() && n.Scalar() == name;
 }
 
-/// The list item of `seq` whose `name:` is `name` (the YAML node, for error positions).
-YAML::Node item_named(const YAML::Node& seq, const std::string& name, std::size_t* index) {
-  if (seq.IsSequence()) {
+/// The items of a list by their `name:` (the YAML nodes, for error positions), indexed once:
+/// looking each configured item up by scanning the list made `--check-config` quadratic in the
+/// number of channels (15 s for 5 000). The first item of a name wins; duplicates are reported
+/// by check_unique. Read-only after construction.
+class NamedItems {
+ public:
+  explicit NamedItems(const YAML::Node& seq) : seq_(seq) {
+    if (!seq.IsSequence()) return;
+    index_.reserve(seq.size());
     for (std::size_t i = 0; i < seq.size(); ++i) {
-      const YAML::Node n = seq[i];
-      if (name_is(n, name)) {
-        if (index) *index = i;
-        return n;
-      }
+      const YAML::Node n = get(seq[i], "name");
+      if (n.IsScalar()) index_.emplace(n.Scalar(), i);
     }
   }
-  if (index) *index = 0;
-  return seq;
-}
+  /// The item named `name` and its position; the list itself (position 0) when none is.
+  YAML::Node find(const std::string& name, std::size_t* index) const {
+    const auto it = index_.find(name);
+    if (it == index_.end()) {
+      *index = 0;
+      return seq_;
+    }
+    *index = it->second;
+    return seq_[it->second];
+  }
+
+ private:
+  YAML::Node seq_;
+  std::unordered_map<std::string, std::size_t> index_;
+};
 
 YAML::Node at_key(const YAML::Node& map, const char* key) {
   const YAML::Node v = get(map, key);
@@ -343,13 +359,25 @@ std::optional<DaemonConfig> load_config(const YAML::Node& root, config::Diagnost
   check_unique(cfg.streams, str_seq, c.child("streams"));
   check_unique(cfg.channels, ch_seq, c.child("channels"));
   check_unique(cfg.outputs.publishers, pub_seq, c.child("outputs").child("publishers"));
+  const NamedItems src_items(src_seq);
+  const NamedItems str_items(str_seq);
+  const NamedItems ch_items(ch_seq);
+  const NamedItems pub_items(pub_seq);
+  // Streams by name, for the same reason (DaemonConfig::find_stream scans the list).
+  std::unordered_map<std::string, const StreamConfig*> stream_named;
+  stream_named.reserve(cfg.streams.size());
+  for (const auto& st : cfg.streams) stream_named.emplace(st.name, &st);
+  const auto find_stream = [&stream_named](const std::string& name) -> const StreamConfig* {
+    const auto it = stream_named.find(name);
+    return it == stream_named.end() ? nullptr : it->second;
+  };
 
   // Sources: known type, valid settings, and the streams each produces.
   std::map<std::string, std::string> fed_by;  // stream -> source
   bool all_sources_known = true;              // else "no source produces" would be a false alarm
   for (auto& src : cfg.sources) {
     std::size_t i = 0;
-    const YAML::Node n = item_named(src_seq, src.name, &i);
+    const YAML::Node n = src_items.find(src.name, &i);
     const Context sc = c.child("sources").index(i);
     const auto* desc = registries.sources.find(src.type);
     if (desc == nullptr) {
@@ -370,7 +398,7 @@ std::optional<DaemonConfig> load_config(const YAML::Node& root, config::Diagnost
     }
     src.streams = *names;
     for (const auto& s : src.streams) {
-      if (cfg.find_stream(s) == nullptr) {
+      if (find_stream(s) == nullptr) {
         sc.child("settings")
             .error(at_key(n, "settings"),
                    "this source produces stream '" + s + "', which is not declared under streams:");
@@ -387,7 +415,7 @@ std::optional<DaemonConfig> load_config(const YAML::Node& root, config::Diagnost
   if (cfg.sources.size() != (src_seq.IsSequence() ? src_seq.size() : 0)) all_sources_known = false;
   for (const auto& st : cfg.streams) {
     std::size_t i = 0;
-    const YAML::Node n = item_named(str_seq, st.name, &i);
+    const YAML::Node n = str_items.find(st.name, &i);
     if (all_sources_known && fed_by.find(st.name) == fed_by.end()) {
       c.child("streams").index(i).child("name").error(
           at_key(n, "name"), "no source produces stream '" + st.name + "'");
@@ -401,11 +429,11 @@ std::optional<DaemonConfig> load_config(const YAML::Node& root, config::Diagnost
   std::map<std::string, std::string> used_by;  // stream -> channel
   for (auto& ch : cfg.channels) {
     std::size_t i = 0;
-    const YAML::Node n = item_named(ch_seq, ch.name, &i);
+    const YAML::Node n = ch_items.find(ch.name, &i);
     const Context cc = c.child("channels").index(i);
     parse_labels(ch, cc);
-    const StreamConfig* hi = cfg.find_stream(ch.high);
-    const StreamConfig* lo = cfg.find_stream(ch.low);
+    const StreamConfig* hi = find_stream(ch.high);
+    const StreamConfig* lo = find_stream(ch.low);
     if (hi == nullptr) {
       cc.child("high").error(at_key(n, "high"), "no stream named '" + ch.high + "'");
     }
@@ -460,7 +488,7 @@ std::optional<DaemonConfig> load_config(const YAML::Node& root, config::Diagnost
   // Publishers: known type, valid settings.
   for (const auto& pub : cfg.outputs.publishers) {
     std::size_t i = 0;
-    const YAML::Node n = item_named(pub_seq, pub.name, &i);
+    const YAML::Node n = pub_items.find(pub.name, &i);
     const Context pc = c.child("outputs").child("publishers").index(i);
     const auto* desc = registries.find_publisher(pub.type);
     if (desc == nullptr) {
