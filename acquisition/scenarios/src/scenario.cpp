@@ -19,16 +19,15 @@ constexpr double kG = 9.80665;  // m/s^2 per g
 
 /// Seeded random source with its own uniform and normal transforms. std::normal_distribution's
 /// output differs between standard libraries; hand-writing Box-Muller (a few lines) keeps a
-/// seed's output identical everywhere, which the determinism contract needs. Not thread-safe.
+/// seed's output identical everywhere, which the determinism contract needs. The engine is
+/// seeded at the first draw, not at construction: seeding from a seed_seq is the dominant cost
+/// of validating a configuration (every channel's generator is built once, most of its streams
+/// never drawn from), and the sequence is the same either way. Not thread-safe.
 class Rng {
  public:
-  Rng(std::uint64_t seed, std::uint64_t stream) {
-    std::seed_seq seq{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
-                      static_cast<std::uint32_t>(stream), static_cast<std::uint32_t>(stream >> 32)};
-    engine_.seed(seq);
-  }
+  Rng(std::uint64_t seed, std::uint64_t stream) : seed_(seed), stream_(stream) {}
   /// Uniform in [0, 1) with 53 random bits.
-  double uniform() { return static_cast<double>(engine_() >> 11) * 0x1.0p-53; }
+  double uniform() { return static_cast<double>(engine()() >> 11) * 0x1.0p-53; }
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
   /// Standard normal (Box-Muller; the second value of each pair is kept for the next call).
   double normal() {
@@ -45,6 +44,20 @@ class Rng {
   }
 
  private:
+  std::mt19937_64& engine() {
+    if (!seeded_) {
+      std::seed_seq seq{static_cast<std::uint32_t>(seed_), static_cast<std::uint32_t>(seed_ >> 32),
+                        static_cast<std::uint32_t>(stream_),
+                        static_cast<std::uint32_t>(stream_ >> 32)};
+      engine_.seed(seq);
+      seeded_ = true;
+    }
+    return engine_;
+  }
+
+  std::uint64_t seed_;
+  std::uint64_t stream_;
+  bool seeded_ = false;
   std::mt19937_64 engine_;
   double spare_ = 0.0;
   bool has_spare_ = false;
@@ -293,7 +306,7 @@ const config::Schema<ScenarioSpec>& ScenarioSpec::schema() {
         .check([](const ScenarioSpec& v, const YAML::Node& map, const config::Context& c) {
           try {
             (void)Scenario::make(v);
-          } catch (const std::invalid_argument& e) {
+          } catch (const std::exception& e) {
             c.error(map, e.what());
           }
         });

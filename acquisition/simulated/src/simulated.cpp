@@ -528,21 +528,9 @@ const SourceDescriptor& simulated_source_descriptor() {
                    const config::Context& ctx) -> std::unique_ptr<SourcePlugin> {
         auto s = SimSettings::schema().parse(settings.node, ctx);
         if (!s) return nullptr;
-        // Building each generator once checks the scenario parameters the schema cannot
-        // (e.g. a band above Nyquist); it opens nothing.
-        if (s->mode != "replay") {
-          for (std::size_t i = 0; i < s->channels.size(); ++i) {
-            try {
-              (void)scenarios::Scenario::make(s->channels[i].scenario);
-            } catch (const std::exception& e) {
-              ctx.child("channels")
-                  .index(i)
-                  .child("scenario")
-                  .error(settings.node["channels"][i], e.what());
-              return nullptr;
-            }
-          }
-        }
+        // The scenario parameters the field bounds cannot check (e.g. a band above Nyquist) were
+        // checked by ScenarioSpec's schema, which builds each generator once (it opens nothing);
+        // building them all a second time here made validation twice as slow.
         return std::make_unique<SimulatedSource>(std::move(*s));
       }};
   return d;
