@@ -149,6 +149,9 @@ TEST(WebRoutes, AcknowledgeNeedsTheBearerToken) {
   EXPECT_EQ(route(v, get("/api/v1/alarms/ack")).status, 405U);
   EXPECT_EQ(route(v, post("/api/v1/alarms/ack?channel=nope", "Bearer tok-123")).status, 404U);
   EXPECT_EQ(route(v, post("/api/v1/alarms/ack?chanel=x", "Bearer tok-123")).status, 400U);
+  Request form = post("/api/v1/alarms/ack", "Bearer tok-123");
+  form.body = "channel=mill.nde.y";  // a form body must not become "every channel"
+  EXPECT_EQ(route(v, form).status, 400U);
   Request cross = post("/api/v1/alarms/ack", "Bearer tok-123");
   cross.origin = "http://evil.example";
   cross.host = "127.0.0.1:9787";

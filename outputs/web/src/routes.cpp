@@ -70,6 +70,12 @@ Reply ack_reply(const RouteView& v, const Request& r) {
     return e;
   }
   if (!same_origin(r)) return json_error(403, "cross-origin write refused", "forbidden");
+  // The channel goes in the query. A body (a form's `channel=x`) is not read, and ignoring it
+  // would acknowledge every channel: refuse it instead.
+  if (!r.body.empty()) {
+    return json_error(400, "the acknowledge takes no body; name the channel as ?channel=NAME",
+                      "bad_query");
+  }
   const auto q = parse_query(r.target);
   for (const auto& [k, val] : q) {
     if (k != "channel")
