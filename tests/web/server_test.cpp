@@ -265,6 +265,17 @@ TEST_F(ServerFixture, BadRequestsAndBadQueriesAreAnsweredAndCounted) {
   EXPECT_EQ(metric(*registry, "vibfuse_http_rejected_total", "bad_request"), 1.0);
   EXPECT_EQ(metric(*registry, "vibfuse_http_rejected_total", "bad_query"), 1.0);
   EXPECT_EQ(metric(*registry, "vibfuse_http_rejected_total", "path_traversal"), 1.0);
+  // Transfer codings other than plain chunked leave the body's end unknown (smuggling).
+  for (const char* te : {"xchunked", "chunked, identity", "gzip"}) {
+    const std::string req = std::string("POST /api/v1/alarms/ack HTTP/1.1\r\nHost: x\r\n") +
+                            "Transfer-Encoding: " + te + "\r\n\r\n0\r\n\r\n";
+    EXPECT_EQ(status_of(exchange(server.port(), req)), 501) << te;
+  }
+  EXPECT_EQ(metric(*registry, "vibfuse_http_rejected_total", "bad_transfer_encoding"), 3.0);
+  const std::string chunked =
+      "POST /metrics HTTP/1.1\r\nHost: x\r\nConnection: close\r\nTransfer-Encoding: chunked\r\n"
+      "\r\n0\r\n\r\n";
+  EXPECT_EQ(status_of(exchange(server.port(), chunked)), 405);  // parsed, then the method
   const std::string csp = exchange(server.port(), get("/"));
   EXPECT_EQ(status_of(csp), 200);
   EXPECT_NE(csp.find("Content-Security-Policy: default-src 'none'; script-src 'self'"),

@@ -101,6 +101,15 @@ class Session : public std::enable_shared_from_this<Session<Stream>> {
     }
     auto& req = parser_->get();
     ++served_;
+    // Only `chunked` frames a request body besides Content-Length. Any other transfer coding
+    // (`xchunked`, `chunked, identity`, ...) leaves the body's end unknown, which is how one
+    // request is smuggled inside another: refuse it and close (RFC 9112 6.1).
+    if (const auto te = req.find(http::field::transfer_encoding); te != req.end()) {
+      if (!beast::iequals(te->value(), "chunked")) {
+        fail(json_error(501, "unsupported transfer coding; only chunked", "bad_transfer_encoding"));
+        return;
+      }
+    }
     const std::string_view target(req.target().data(), req.target().size());
     // Refused here, before any mount sees it: no route, the server's or a publisher's, takes a
     // climbing path.
