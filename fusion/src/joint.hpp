@@ -58,6 +58,10 @@ struct JointDesign {
 /// std::invalid_argument naming the key.
 [[nodiscard]] JointDesign design_joint(const ChannelParams& p, std::int64_t lag_samples);
 
+/// The quartz-response model of `p` (drift.quartz_corner_hz, quartz_order) as a cascade at
+/// fs2; empty for a flat quartz. Throws std::invalid_argument naming the key.
+[[nodiscard]] SosCascade quartz_model(const ChannelParams& p);
+
 /// The lag of `p` in whole high-rate samples; throws std::invalid_argument naming lag_s.
 [[nodiscard]] std::int64_t lag_samples(const ChannelParams& p);
 
