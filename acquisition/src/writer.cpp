@@ -23,6 +23,13 @@ void StreamWriter::publish_pending() {
   pending_ = nullptr;
 }
 
+void StreamWriter::set_time_scale(double wall_per_signal) {
+  const double nominal = binding_.nominal_rate_hz > 0 ? 1e9 / binding_.nominal_rate_hz : 0.0;
+  if (wall_per_signal > 0 && std::isfinite(wall_per_signal)) {
+    sample_period_ns_ = nominal * wall_per_signal;
+  }
+}
+
 void StreamWriter::flush() {
   publish_pending();
 }
@@ -72,6 +79,7 @@ void StreamWriter::write(std::int64_t first_index, std::span<const double> raw,
       pending_flags_ = 0;
       b.mono_time_ns = mono_time_ns + static_cast<std::int64_t>(
                                           std::llround(static_cast<double>(i) * sample_period_ns_));
+      b.period_ns = sample_period_ns_;
     } else {
       b.flags |= sticky;
     }

@@ -10,9 +10,11 @@
 #include <algorithm>
 #include <cmath>
 #include <thread>
+#include <unordered_map>
 
+#include "metrics_bridge.hpp"
+#include "publisher_host.hpp"
 #include "vibfuse/acquisition/supervise.hpp"
-#include "vibfuse/metrics/source_metrics.hpp"
 #include "vibfuse/web/mount.hpp"
 
 namespace vibfuse::daemon {
@@ -24,379 +26,79 @@ const char* version() {
   return VIBFUSE_VERSION;
 }
 
-using Labels = std::map<std::string, std::string>;
-
 /// How long start() waits for the publishers to finish their setup before acquiring anyway.
 constexpr std::chrono::milliseconds kPublisherSetupWait{5000};
 
-/// Runs one publisher on its own thread through the shared supervise-with-backoff loop.
-/// Thread-safety: start()/stop() from the controlling thread; counters from any thread.
-class PublisherHost {
- public:
-  PublisherHost(const PublisherConfig& cfg, const outputs::PublisherDescriptor& desc,
-                std::vector<outputs::ChannelInfo> channels, FusedRing& ring,
-                prometheus::Registry* registry, web::Mount* mount)
-      : cfg_(cfg),
-        desc_(desc),
-        channels_(std::move(channels)),
-        ring_(ring),
-        registry_(registry),
-        mount_(mount) {}
-  ~PublisherHost() { stop(); }
+namespace {
 
-  void start() {
-    thread_ = std::jthread([this](std::stop_token st) {
-      // "vf-pub-<name>", cut to the 15 characters a thread name may have (top -H, bench).
-      pthread_setname_np(pthread_self(), ("vf-pub-" + cfg_.name).substr(0, 15).c_str());
-      acquisition::run_supervised(
-          cfg_.name,
-          [this]() -> std::unique_ptr<outputs::Publisher> {
-            config::Diagnostics diag("publisher " + cfg_.name);
-            config::RawNode settings = cfg_.settings;
-            if (!settings.node.IsDefined()) settings.node = YAML::Node(YAML::NodeType::Map);
-            auto p = desc_.create(settings, config::Context{diag, settings.path});
-            if (!p) spdlog::error("publisher {}: cannot build: {}", cfg_.name, diag.to_string());
-            return p;
-          },
-          [this, &st](outputs::Publisher& p) {
-            outputs::PublisherContext ctx;
-            ctx.channels = channels_;
-            ctx.next = [this]() {
-              // The first poll means the publisher finished its setup (publisher.hpp).
-              if (!polled_.load(std::memory_order_relaxed)) polled_.store(true);
-              return ring_.next();
-            };
-            ctx.stop = st;
-            ctx.errors = &errors_;
-            ctx.registry = registry_;
-            ctx.http = mount_;
-            p.run(ctx);
-            // Requests arriving while the publisher is rebuilt are refused (503), not queued.
-            if (mount_ != nullptr) mount_->set_open(false);
-          },
-          cfg_.backoff, st, supervisor_);
-    });
+std::string dump(const config::RawNode& n) {
+  return n.node.IsDefined() ? YAML::Dump(n.node) : std::string();
+}
+bool same_backoff(const acquisition::Backoff& a, const acquisition::Backoff& b) {
+  return a.initial_s == b.initial_s && a.max_s == b.max_s && a.factor == b.factor &&
+         a.healthy_s == b.healthy_s;
+}
+bool same_stream(const StreamConfig& a, const StreamConfig& b) {
+  return a.name == b.name && a.unit == b.unit && a.rate_hz == b.rate_hz &&
+         a.calibration == b.calibration && a.queue_blocks == b.queue_blocks;
+}
+bool same_publisher(const PublisherConfig& a, const PublisherConfig& b) {
+  return a.name == b.name && a.type == b.type && a.queue_blocks == b.queue_blocks &&
+         same_backoff(a.backoff, b.backoff) && dump(a.settings) == dump(b.settings);
+}
+int index_of_stream(const DaemonConfig& cfg, const std::string& name) {
+  for (std::size_t i = 0; i < cfg.streams.size(); ++i) {
+    if (cfg.streams[i].name == name) return static_cast<int>(i);
   }
-  /// Waits until the publisher has polled its ring once, i.e. finished its setup (a monitoring
-  /// publisher of 64 channels takes a second or more to build its FFT plans and windows); false
-  /// if it has not by `until`.
-  bool wait_polling(std::chrono::steady_clock::time_point until) const {
-    while (!polled_.load()) {
-      if (std::chrono::steady_clock::now() >= until) return false;
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-    return true;
+  return -1;
+}
+/// A running source may go on untouched when its settings, its streams and their places in the
+/// stream table are unchanged (its writers carry stream ids and queue pointers).
+bool same_source(const DaemonConfig& a_cfg, const SourceConfig& a, const DaemonConfig& b_cfg,
+                 const SourceConfig& b) {
+  if (a.name != b.name || a.type != b.type || !same_backoff(a.backoff, b.backoff) ||
+      a.streams != b.streams || dump(a.settings) != dump(b.settings)) {
+    return false;
   }
-  /// Lets the publisher drain its ring (bounded), then stops it.
-  void stop(std::chrono::milliseconds drain = std::chrono::milliseconds(300)) {
-    if (!thread_.joinable()) return;
-    const auto until = std::chrono::steady_clock::now() + drain;
-    while (!ring_.empty() && supervisor_.running.load() != 0 &&
-           std::chrono::steady_clock::now() < until) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-    thread_.request_stop();
-    thread_.join();
-  }
-  [[nodiscard]] const std::string& name() const { return cfg_.name; }
-  [[nodiscard]] const std::string& type() const { return cfg_.type; }
-  [[nodiscard]] const acquisition::SupervisorCounters& supervisor() const { return supervisor_; }
-  [[nodiscard]] std::uint64_t errors() const { return errors_.load(); }
-  [[nodiscard]] const FusedRing& ring() const { return ring_; }
-
- private:
-  PublisherConfig cfg_;
-  const outputs::PublisherDescriptor& desc_;
-  std::vector<outputs::ChannelInfo> channels_;
-  FusedRing& ring_;
-  prometheus::Registry* registry_;
-  web::Mount* mount_;
-  std::atomic<std::uint64_t> errors_{0};
-  std::atomic<bool> polled_{false};
-  acquisition::SupervisorCounters supervisor_;
-  std::jthread thread_;
-};
-
-/// Turns the pipeline's atomics into Prometheus metrics (called from housekeeping).
-/// Thread-safety: controlling thread only; prometheus-cpp handles concurrent scrapes.
-class MetricsBridge {
- public:
-  explicit MetricsBridge(prometheus::Registry& r)
-      : reg_(r),
-        drift_(gauge("vibfuse_channel_drift_meters_per_second_squared",
-                     "Stage-1 drift estimate of the high-rate sensor.")),
-        drift_rate_(gauge("vibfuse_channel_drift_rate_meters_per_second_cubed",
-                          "Time derivative of the drift estimate.")),
-        innovation_(gauge("vibfuse_channel_innovation_rms_meters_per_second_squared",
-                          "RMS of the stage-1 innovations (exponential window).")),
-        noise_(gauge("vibfuse_channel_sensor_noise_density",
-                     "White-noise density of each sensor estimated by the joint fusion from its "
-                     "innovations over fusion.noise_window_s, (m/s^2)/sqrt(Hz), one-sided; NaN "
-                     "until the first window.")),
-        rms_(gauge("vibfuse_channel_fused_rms_meters_per_second_squared",
-                   "RMS of the fused signal over the last metrics window.")),
-        peak_(gauge("vibfuse_channel_fused_peak_meters_per_second_squared",
-                    "Largest absolute fused value over the last metrics window.")),
-        degraded_(gauge("vibfuse_channel_degraded",
-                        "1 while the low-rate stream is missing and the last drift model is "
-                        "used.")),
-        samples_in_(counter("vibfuse_channel_samples_in_total",
-                            "Samples received by the channel, by stream role.")),
-        fused_(counter("vibfuse_channel_samples_fused_total", "Fused samples output.")),
-        dropped_(counter("vibfuse_channel_samples_dropped_total",
-                         "Samples lost by the channel, by reason.")),
-        gaps_(
-            counter("vibfuse_channel_gaps_total", "Jumps in the sample indices, by stream role.")),
-        gap_samples_(counter("vibfuse_channel_gap_samples_total",
-                             "Samples missing in those jumps, by stream role.")),
-        low_updates_(counter("vibfuse_channel_low_updates_total",
-                             "Stage-1 updates applied (paired low-rate samples).")),
-        degraded_events_(
-            counter("vibfuse_channel_degraded_events_total", "Transitions into degraded mode.")),
-        fill_(gauge("vibfuse_stream_queue_fill_ratio",
-                    "Fill of the stream's ring to the fusion thread (0..1).")),
-        overflows_(counter("vibfuse_stream_queue_overflows_total",
-                           "Blocks dropped because the stream's ring was full.")),
-        stream_dropped_(counter("vibfuse_stream_dropped_samples_total",
-                                "Samples dropped before the fusion thread (ring full or no "
-                                "free block).")),
-        src_restarts_(
-            counter("vibfuse_source_restarts_total", "Source plugin restarts after a failure.")),
-        src_errors_(counter("vibfuse_source_errors_total", "Recoverable source errors.")),
-        src_bad_(counter("vibfuse_source_bad_input_total", "Malformed input skipped.")),
-        src_connected_(gauge("vibfuse_source_connected", "1 while the device is connected.")),
-        pub_blocks_(counter("vibfuse_publisher_blocks_total", "Fused blocks handed over.")),
-        pub_dropped_(counter("vibfuse_publisher_dropped_blocks_total",
-                             "Fused blocks dropped because the publisher's ring was full.")),
-        pub_restarts_(counter("vibfuse_publisher_restarts_total", "Publisher restarts.")),
-        pub_errors_(counter("vibfuse_publisher_errors_total", "Recoverable publisher errors.")),
-        pub_fill_(
-            gauge("vibfuse_publisher_queue_fill_ratio", "Fill of the publisher's ring (0..1).")),
-        loop_time_(prometheus::BuildHistogram()
-                       .Name("vibfuse_fusion_block_duration_seconds")
-                       .Help("Time the fusion thread spends on one high-rate block.")
-                       .Register(reg_)),
-        delay_(gauge("vibfuse_fusion_delay_seconds",
-                     "Acquisition to fused delay of the newest block (from its last sample).")),
-        loops_(counter("vibfuse_fusion_loops_total", "Passes of the fusion loop (heartbeat).")),
-        reloads_(counter("vibfuse_config_reloads_total", "Configuration reloads, by result.")),
-        build_info_(gauge("vibfuse_build_info", "Build information; the value is always 1.")) {
-    build_info_.Add({{"version", version()}}).Set(1);
-    hist_ = &loop_time_.Add(
-        {}, prometheus::Histogram::BucketBoundaries(EngineStatus::kBucketBounds.begin(),
-                                                    EngineStatus::kBucketBounds.end()));
-    reloads_.Add({{"result", "ok"}});
-    reloads_.Add({{"result", "error"}});
-  }
-
-  void reload_result(bool ok) { reloads_.Add({{"result", ok ? "ok" : "error"}}).Increment(); }
-
-  /// Rebinds the per-object metrics to a new pipeline.
-  void bind(const DaemonConfig& cfg, const Engine& engine,
-            const std::vector<std::unique_ptr<acquisition::SourceHost>>& sources,
-            const std::vector<std::unique_ptr<PublisherHost>>& pubs,
-            const std::vector<std::unique_ptr<acquisition::StreamQueue>>& queues) {
-    for (auto& f : removers_) f();
-    removers_.clear();
-    plugin_series_.clear();
-    channels_.clear();
-    streams_.clear();
-    sources_.clear();
-    pubs_.clear();
-    for (std::size_t i = 0; i < engine.channels().size(); ++i) {
-      const auto& ec = engine.channels()[i];
-      Labels l = ec.info.labels;
-      l["channel"] = ec.info.name;
-      auto with = [&](const char* k, const char* v) {
-        Labels x = l;
-        x[k] = v;
-        return x;
-      };
-      ChannelMetrics m;
-      m.status = ec.status;
-      m.drift = &add(drift_, l);
-      m.drift_rate = &add(drift_rate_, l);
-      m.innovation = &add(innovation_, l);
-      m.noise_piezo = &add(noise_, with("sensor", "piezo"));
-      m.noise_quartz = &add(noise_, with("sensor", "quartz"));
-      m.rms = &add(rms_, l);
-      m.peak = &add(peak_, l);
-      m.degraded = &add(degraded_, l);
-      m.in_high = &add(samples_in_, with("stream", "high"));
-      m.in_low = &add(samples_in_, with("stream", "low"));
-      m.fused = &add(fused_, l);
-      m.drop_overlap = &add(dropped_, with("reason", "overlap"));
-      m.drop_rejected = &add(dropped_, with("reason", "non_finite"));
-      m.drop_unpaired = &add(dropped_, with("reason", "unpaired_low"));
-      m.drop_lag_gap = &add(dropped_, with("reason", "lag_gap"));
-      m.gaps_high = &add(gaps_, with("stream", "high"));
-      m.gaps_low = &add(gaps_, with("stream", "low"));
-      m.gap_samples_high = &add(gap_samples_, with("stream", "high"));
-      m.gap_samples_low = &add(gap_samples_, with("stream", "low"));
-      m.low_updates = &add(low_updates_, l);
-      m.degraded_events = &add(degraded_events_, l);
-      channels_.push_back(m);
-    }
-    for (std::size_t i = 0; i < cfg.streams.size() && i < queues.size(); ++i) {
-      const Labels l{{"stream", cfg.streams[i].name}};
-      streams_.push_back(
-          {queues[i].get(), &add(fill_, l), &add(overflows_, l), &add(stream_dropped_, l)});
-    }
-    for (const auto& s : sources) {
-      const Labels l{{"source", s->name()}};
-      sources_.push_back({s.get(), &add(src_restarts_, l), &add(src_errors_, l), &add(src_bad_, l),
-                          &add(src_connected_, l)});
-      plugin_series_.bind(s->name(), s->metrics());
-    }
-    for (const auto& p : pubs) {
-      const Labels l{{"publisher", p->name()}, {"type", p->type()}};
-      pubs_.push_back({p.get(), &add(pub_blocks_, l), &add(pub_dropped_, l), &add(pub_restarts_, l),
-                       &add(pub_errors_, l), &add(pub_fill_, l)});
+  for (const auto& sname : a.streams) {
+    const int ia = index_of_stream(a_cfg, sname);
+    const int ib = index_of_stream(b_cfg, sname);
+    if (ia < 0 || ia != ib ||
+        !same_stream(a_cfg.streams[static_cast<std::size_t>(ia)],
+                     b_cfg.streams[static_cast<std::size_t>(ib)])) {
+      return false;
     }
   }
-
-  void update(const Engine& engine) {
-    using metrics::sync_counter;
-    auto d = [](const std::atomic<std::uint64_t>& a) { return static_cast<double>(a.load()); };
-    for (auto& m : channels_) {
-      const ChannelStatus& s = *m.status;
-      m.drift->Set(s.drift.load());
-      m.drift_rate->Set(s.drift_rate.load());
-      m.innovation->Set(s.innovation_rms.load());
-      m.noise_piezo->Set(s.noise_piezo.load());
-      m.noise_quartz->Set(s.noise_quartz.load());
-      m.rms->Set(s.fused_rms.load());
-      m.peak->Set(s.fused_peak.load());
-      m.degraded->Set(s.degraded.load());
-      sync_counter(*m.in_high, d(s.high_in));
-      sync_counter(*m.in_low, d(s.low_in));
-      sync_counter(*m.fused, d(s.fused));
-      sync_counter(*m.drop_overlap, d(s.overlap));
-      sync_counter(*m.drop_rejected, d(s.rejected));
-      sync_counter(*m.drop_unpaired, d(s.unpaired));
-      sync_counter(*m.drop_lag_gap, d(s.lag_lost));
-      sync_counter(*m.gaps_high, d(s.high_gaps));
-      sync_counter(*m.gaps_low, d(s.low_gaps));
-      sync_counter(*m.gap_samples_high, d(s.high_gap_samples));
-      sync_counter(*m.gap_samples_low, d(s.low_gap_samples));
-      sync_counter(*m.low_updates, d(s.low_updates));
-      sync_counter(*m.degraded_events, d(s.degraded_events));
+  return true;
+}
+bool same_table(const std::vector<outputs::ChannelInfo>& a,
+                const std::vector<outputs::ChannelInfo>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (a[i].id != b[i].id || a[i].name != b[i].name || a[i].fs_hz != b[i].fs_hz ||
+        a[i].labels != b[i].labels) {
+      return false;
     }
-    for (auto& m : streams_) {
-      const auto& c = m.queue->counters();
-      m.fill->Set(static_cast<double>(m.queue->fill()) /
-                  static_cast<double>(std::max<std::size_t>(1, m.queue->capacity())));
-      sync_counter(*m.overflows, d(c.dropped_full));
-      sync_counter(*m.dropped, d(c.dropped_samples));
-    }
-    for (auto& m : sources_) {
-      sync_counter(*m.restarts, static_cast<double>(m.host->restarts()));
-      sync_counter(*m.errors, d(m.host->counters().errors));
-      sync_counter(*m.bad, d(m.host->counters().bad_input));
-      m.connected->Set(m.host->counters().connected.load());
-    }
-    plugin_series_.update();  // the plugins' own labelled series (docs/metrics.md)
-    for (auto& m : pubs_) {
-      sync_counter(*m.blocks, static_cast<double>(m.host->ring().pushed()));
-      sync_counter(*m.dropped, static_cast<double>(m.host->ring().dropped()));
-      sync_counter(*m.restarts, d(m.host->supervisor().restarts));
-      sync_counter(*m.errors, static_cast<double>(m.host->errors()));
-      m.fill->Set(static_cast<double>(m.host->ring().fill()));
-    }
-    // Histogram: feed the bucket increments since the last update.
-    const EngineStatus& es = engine.status();
-    std::vector<double> inc(EngineStatus::kBucketBounds.size() + 1);
-    bool any = false;
-    for (std::size_t i = 0; i < inc.size(); ++i) {
-      const std::uint64_t v = es.buckets[i].load();
-      if (i >= last_buckets_.size()) last_buckets_.resize(inc.size(), 0);
-      inc[i] = static_cast<double>(v >= last_buckets_[i] ? v - last_buckets_[i] : v);
-      any = any || inc[i] > 0;
-      last_buckets_[i] = v;
-    }
-    const double sum = es.time_sum_s.load();
-    if (any) hist_->ObserveMultiple(inc, std::max(0.0, sum - last_sum_));
-    last_sum_ = sum;
-    delay_.Add({}).Set(es.last_delay_s.load());
-    sync_counter(loops_.Add({}), static_cast<double>(es.heartbeat.load()) + loops_base_);
   }
+  return true;
+}
+std::vector<outputs::ChannelInfo> channel_table(const DaemonConfig& cfg) {
+  std::unordered_map<std::string, double> rate;
+  for (const auto& st : cfg.streams) rate.emplace(st.name, st.rate_hz);
+  std::vector<outputs::ChannelInfo> out;
+  for (std::size_t i = 0; i < cfg.channels.size(); ++i) {
+    const ChannelConfig& cc = cfg.channels[i];
+    outputs::ChannelInfo info;
+    info.id = static_cast<std::uint32_t>(i);
+    info.name = cc.name;
+    info.fs_hz = rate.at(cc.high);
+    info.labels = cc.label_map;
+    out.push_back(std::move(info));
+  }
+  return out;
+}
 
-  /// A new engine restarts its own counters from zero; keep the exported ones monotonic.
-  void new_engine() {
-    last_buckets_.assign(last_buckets_.size(), 0);
-    last_sum_ = 0.0;
-    loops_base_ = loops_.Add({}).Value();
-  }
-
- private:
-  struct ChannelMetrics {
-    std::shared_ptr<ChannelStatus> status;
-    prometheus::Gauge *drift, *drift_rate, *innovation, *noise_piezo, *noise_quartz, *rms, *peak,
-        *degraded;
-    prometheus::Counter *in_high, *in_low, *fused, *drop_overlap, *drop_rejected, *drop_unpaired,
-        *drop_lag_gap, *gaps_high, *gaps_low, *gap_samples_high, *gap_samples_low, *low_updates,
-        *degraded_events;
-  };
-  struct StreamMetrics {
-    const acquisition::StreamQueue* queue;
-    prometheus::Gauge* fill;
-    prometheus::Counter *overflows, *dropped;
-  };
-  struct SourceMetrics {
-    const acquisition::SourceHost* host;
-    prometheus::Counter *restarts, *errors, *bad;
-    prometheus::Gauge* connected;
-  };
-  struct PubMetrics {
-    const PublisherHost* host;
-    prometheus::Counter *blocks, *dropped, *restarts, *errors;
-    prometheus::Gauge* fill;
-  };
-
-  prometheus::Family<prometheus::Gauge>& gauge(const char* name, const char* help) {
-    return prometheus::BuildGauge().Name(name).Help(help).Register(reg_);
-  }
-  prometheus::Family<prometheus::Counter>& counter(const char* name, const char* help) {
-    // prometheus-cpp appends nothing: the name is exported as given.
-    return prometheus::BuildCounter().Name(name).Help(help).Register(reg_);
-  }
-  template <class M>
-  M& add(prometheus::Family<M>& f, const Labels& l) {
-    M& m = f.Add(l);
-    // Counters of objects that survive a reload keep their value: only remove what the next
-    // bind does not re-add. Removing and re-adding would restart them at zero, which sync
-    // then repairs in one step, so removal of everything is simple and safe.
-    removers_.push_back([&f, &m]() { f.Remove(&m); });
-    return m;
-  }
-
-  prometheus::Registry& reg_;
-  prometheus::Family<prometheus::Gauge>&drift_, &drift_rate_, &innovation_, &noise_, &rms_, &peak_,
-      &degraded_;
-  prometheus::Family<prometheus::Counter>&samples_in_, &fused_, &dropped_, &gaps_, &gap_samples_,
-      &low_updates_, &degraded_events_;
-  prometheus::Family<prometheus::Gauge>& fill_;
-  prometheus::Family<prometheus::Counter>&overflows_, &stream_dropped_;
-  prometheus::Family<prometheus::Counter>&src_restarts_, &src_errors_, &src_bad_;
-  prometheus::Family<prometheus::Gauge>& src_connected_;
-  prometheus::Family<prometheus::Counter>&pub_blocks_, &pub_dropped_, &pub_restarts_, &pub_errors_;
-  prometheus::Family<prometheus::Gauge>& pub_fill_;
-  prometheus::Family<prometheus::Histogram>& loop_time_;
-  prometheus::Family<prometheus::Gauge>& delay_;
-  prometheus::Family<prometheus::Counter>& loops_;
-  prometheus::Family<prometheus::Counter>& reloads_;
-  prometheus::Family<prometheus::Gauge>& build_info_;
-  prometheus::Histogram* hist_ = nullptr;
-  std::vector<std::uint64_t> last_buckets_;
-  double last_sum_ = 0.0;
-  double loops_base_ = 0.0;
-  std::vector<std::function<void()>> removers_;
-  std::vector<ChannelMetrics> channels_;
-  std::vector<StreamMetrics> streams_;
-  std::vector<SourceMetrics> sources_;
-  std::vector<PubMetrics> pubs_;
-  metrics::SourceMetricsExporter plugin_series_{reg_};
-};
+}  // namespace
 
 Daemon::Daemon(const PluginRegistries& registries)
     : registries_(registries),
@@ -408,49 +110,184 @@ Daemon::~Daemon() {
 }
 
 void Daemon::start(DaemonConfig cfg) {
-  cfg_ = std::move(cfg);
-  if (cfg_.http.enabled) http_.start(cfg_.http);
+  if (cfg.http.enabled) http_.start(cfg.http);
   bridge_ = std::make_unique<MetricsBridge>(*registry_);
-  build({});
+  apply(std::move(cfg), false);
 }
 
-void Daemon::build(std::vector<EngineChannel> previous) {
-  kept_.clear();
-  // Stream table: id = index in cfg_.streams.
-  queues_.clear();
-  std::map<std::string, std::uint32_t> stream_id;
-  for (std::size_t i = 0; i < cfg_.streams.size(); ++i) {
-    queues_.push_back(std::make_unique<acquisition::StreamQueue>(cfg_.streams[i].queue_blocks));
-    stream_id[cfg_.streams[i].name] = static_cast<std::uint32_t>(i);
+void Daemon::reload(DaemonConfig cfg) {
+  const bool http_changed = !(cfg.http == cfg_.http);
+  if (http_changed) {
+    // The new server needs the old one's port more often than not: stop, start, and put the old
+    // one back if the new one cannot listen.
+    http_.stop();
+    try {
+      if (cfg.http.enabled) http_.start(cfg.http);
+    } catch (const std::exception& e) {
+      if (cfg_.http.enabled) http_.start(cfg_.http);
+      throw std::runtime_error(std::string("http: ") + e.what());
+    }
   }
-  // Channels, reusing the filter state of unchanged ones.
-  std::vector<EngineChannel> channels;
-  std::vector<outputs::ChannelInfo> infos;
-  for (std::size_t i = 0; i < cfg_.channels.size(); ++i) {
-    const ChannelConfig& cc = cfg_.channels[i];
-    const StreamConfig& hi = *cfg_.find_stream(cc.high);
-    const StreamConfig& lo = *cfg_.find_stream(cc.low);
-    EngineChannel ec;
-    ec.info.id = static_cast<std::uint32_t>(i);
-    ec.info.name = cc.name;
-    ec.info.fs_hz = hi.rate_hz;
-    ec.info.labels = cc.label_map;
-    ec.high = queues_[stream_id[cc.high]].get();
-    ec.low = queues_[stream_id[cc.low]].get();
-    ec.window_samples = std::max<std::uint64_t>(
-        1, static_cast<std::uint64_t>(std::llround(cfg_.outputs.metrics.window_s * hi.rate_hz)));
-    for (auto& old : previous) {
-      if (old.state && old.info.name == cc.name && old.info.fs_hz == hi.rate_hz &&
-          old.state->channel.params().ratio == cc.ratio) {
-        // Same name and rates: compare everything else through the stored configuration.
-        const auto it = prev_cfg_channels_.find(cc.name);
-        if (it != prev_cfg_channels_.end() &&
-            same_filter(it->second.ch, it->second.high, it->second.low, cc, hi, lo)) {
-          ec.state = std::move(old.state);
-          ec.status = old.status;
-          kept_.push_back(cc.name);
-        }
+  try {
+    apply(std::move(cfg), true);
+  } catch (...) {
+    if (http_changed) {
+      http_.stop();
+      if (cfg_.http.enabled) http_.start(cfg_.http);
+    }
+    throw;
+  }
+}
+
+void Daemon::apply(DaemonConfig next, bool reloading) {
+  const DaemonConfig& cur = cfg_;
+  const std::vector<outputs::ChannelInfo> infos = channel_table(next);
+  const bool table_kept = running_ && same_table(infos, infos_);
+
+  // --- Publishers first: a changed one must come up before anything else is touched. ---------
+  std::vector<int> pub_from(next.outputs.publishers.size(), -1);  // old index kept, or -1
+  std::vector<bool> old_pub_kept(publishers_.size(), false);
+  for (std::size_t i = 0; table_kept && i < next.outputs.publishers.size(); ++i) {
+    for (std::size_t j = 0; j < publishers_.size(); ++j) {
+      if (!old_pub_kept[j] &&
+          same_publisher(next.outputs.publishers[i], cur.outputs.publishers[j])) {
+        pub_from[i] = static_cast<int>(j);
+        old_pub_kept[j] = true;
         break;
+      }
+    }
+  }
+  // Replaced publishers stop first: they may hold the port or files their successors want.
+  for (std::size_t j = 0; j < publishers_.size(); ++j) {
+    if (!old_pub_kept[j]) publishers_[j]->stop();
+  }
+  std::vector<std::unique_ptr<FusedRing>> rings(next.outputs.publishers.size());
+  std::vector<std::unique_ptr<PublisherHost>> pubs(next.outputs.publishers.size());
+  std::vector<std::shared_ptr<web::Mount>> pub_mounts(next.outputs.publishers.size());
+  std::vector<std::string> mounted_types;
+  for (std::size_t i = 0; i < pub_from.size(); ++i) {
+    const int j = pub_from[i];
+    if (j >= 0 && pub_mounts_[static_cast<std::size_t>(j)]) {
+      mounted_types.push_back(next.outputs.publishers[i].type);
+    }
+  }
+  std::vector<std::size_t> started;
+  for (std::size_t i = 0; i < next.outputs.publishers.size(); ++i) {
+    if (pub_from[i] >= 0) continue;
+    const auto& pc = next.outputs.publishers[i];
+    const auto* desc = registries_.find_publisher(pc.type);
+    if (desc == nullptr) throw std::logic_error("unknown publisher type '" + pc.type + "'");
+    rings[i] = std::make_unique<FusedRing>(pc.queue_blocks);
+    // A type's routes go to its first instance: two publishers cannot answer one path.
+    if (!desc->http_prefixes.empty() &&
+        std::find(mounted_types.begin(), mounted_types.end(), pc.type) == mounted_types.end()) {
+      mounted_types.push_back(pc.type);
+      pub_mounts[i] = std::make_shared<web::Mount>(desc->http_prefixes);
+    }
+    pubs[i] = std::make_unique<PublisherHost>(pc, *desc, infos, *rings[i], registry_.get(),
+                                              pub_mounts[i].get());
+    pubs[i]->start();
+    started.push_back(i);
+  }
+  // Consumers first, and ready: a publisher still building its state when fusion starts would
+  // see its ring overflow (the monitoring publisher lost 1.4 s of 64 channels that way). Bounded:
+  // one that is slow is waited for at most kPublisherSetupWait.
+  const auto ready_by = std::chrono::steady_clock::now() + kPublisherSetupWait;
+  std::string failed;
+  for (const std::size_t i : started) {
+    const auto st = pubs[i]->wait_up(ready_by);
+    if (st == PublisherHost::Start::failed) {
+      failed += (failed.empty() ? "" : ", ") + pubs[i]->name();
+    } else if (st == PublisherHost::Start::timeout) {
+      spdlog::warn("publisher {}: not polling after {} s; starting anyway", pubs[i]->name(),
+                   std::chrono::duration<double>(kPublisherSetupWait).count());
+    }
+  }
+  if (!failed.empty() && !reloading) {
+    spdlog::warn("publisher(s) {} failed their setup; each is restarted with backoff", failed);
+  }
+  if (!failed.empty() && reloading) {
+    // Roll back: the new instances go, the old ones come back; nothing else was touched.
+    for (const std::size_t i : started) pubs[i]->stop(std::chrono::milliseconds(0));
+    for (std::size_t j = 0; j < publishers_.size(); ++j) {
+      if (!old_pub_kept[j]) publishers_[j]->start();
+    }
+    throw std::runtime_error("publisher(s) " + failed +
+                             " did not come up (their error is logged above); the running "
+                             "publishers are kept");
+  }
+  for (std::size_t i = 0; i < pub_from.size(); ++i) {
+    const int j = pub_from[i];
+    if (j < 0) continue;
+    rings[i] = std::move(rings_[static_cast<std::size_t>(j)]);
+    pubs[i] = std::move(publishers_[static_cast<std::size_t>(j)]);
+    pub_mounts[i] = std::move(pub_mounts_[static_cast<std::size_t>(j)]);
+  }
+
+  // --- Sources that change stop, then the engine hands its channels over. ---------------------
+  std::vector<int> src_from(next.sources.size(), -1);
+  std::vector<bool> old_src_kept(sources_.size(), false);
+  for (std::size_t i = 0; running_ && i < next.sources.size(); ++i) {
+    for (std::size_t j = 0; j < sources_.size(); ++j) {
+      if (!old_src_kept[j] && same_source(cur, cur.sources[j], next, next.sources[i])) {
+        src_from[i] = static_cast<int>(j);
+        old_src_kept[j] = true;
+        break;
+      }
+    }
+  }
+  for (std::size_t j = 0; j < sources_.size(); ++j) {
+    if (!old_src_kept[j]) sources_[j]->stop();
+  }
+  std::vector<EngineChannel> previous;
+  if (engine_) {
+    engine_->stop();  // fuses what is queued; kept sources go on filling their queues
+    bridge_->update(*engine_);
+    previous = engine_->take_channels();
+  }
+
+  // --- Stream queues: unchanged streams keep theirs (and what is in them). --------------------
+  std::vector<std::unique_ptr<acquisition::StreamQueue>> queues(next.streams.size());
+  std::map<std::string, std::uint32_t> stream_id;
+  for (std::size_t i = 0; i < next.streams.size(); ++i) {
+    stream_id[next.streams[i].name] = static_cast<std::uint32_t>(i);
+    const int j = running_ ? index_of_stream(cur, next.streams[i].name) : -1;
+    if (j >= 0 && queues_[static_cast<std::size_t>(j)] &&
+        same_stream(cur.streams[static_cast<std::size_t>(j)], next.streams[i])) {
+      queues[i] = std::move(queues_[static_cast<std::size_t>(j)]);
+    } else {
+      queues[i] = std::make_unique<acquisition::StreamQueue>(next.streams[i].queue_blocks);
+    }
+  }
+
+  // --- Channels, reusing the filter state of unchanged ones. ----------------------------------
+  kept_.clear();
+  // By name: a reload of thousands of channels must not compare every pair.
+  std::unordered_map<std::string, std::size_t> previous_by_name;
+  for (std::size_t i = 0; i < previous.size() && i < cur.channels.size(); ++i) {
+    previous_by_name.emplace(previous[i].info.name, i);
+  }
+  std::unordered_map<std::string, const StreamConfig*> cur_streams;
+  for (const auto& st : cur.streams) cur_streams.emplace(st.name, &st);
+  std::vector<EngineChannel> channels;
+  for (std::size_t i = 0; i < next.channels.size(); ++i) {
+    const ChannelConfig& cc = next.channels[i];
+    const StreamConfig& hi = next.streams[stream_id.at(cc.high)];
+    const StreamConfig& lo = next.streams[stream_id.at(cc.low)];
+    EngineChannel ec;
+    ec.info = infos[i];
+    ec.high = queues[stream_id[cc.high]].get();
+    ec.low = queues[stream_id[cc.low]].get();
+    ec.window_samples = std::max<std::uint64_t>(
+        1, static_cast<std::uint64_t>(std::llround(next.outputs.metrics.window_s * hi.rate_hz)));
+    if (const auto it = previous_by_name.find(cc.name); it != previous_by_name.end()) {
+      EngineChannel& old = previous[it->second];
+      const ChannelConfig& och = cur.channels[it->second];
+      if (old.state && old.info.fs_hz == hi.rate_hz && old.high == ec.high && old.low == ec.low &&
+          same_filter(och, *cur_streams.at(och.high), *cur_streams.at(och.low), cc, hi, lo)) {
+        ec.state = std::move(old.state);
+        ec.status = old.status;
+        kept_.push_back(cc.name);
       }
     }
     if (!ec.state) {
@@ -460,40 +297,18 @@ void Daemon::build(std::vector<EngineChannel> previous) {
           channel_params(cc, hi.rate_hz), history,
           static_cast<std::int64_t>(std::llround(cc.degraded_after_periods * cc.ratio)));
     }
-    infos.push_back(ec.info);
     channels.push_back(std::move(ec));
   }
-  prev_cfg_channels_.clear();
-  for (const auto& cc : cfg_.channels) {
-    prev_cfg_channels_[cc.name] = {cc, *cfg_.find_stream(cc.high), *cfg_.find_stream(cc.low)};
-  }
-  // Publishers and their rings.
-  rings_.clear();
-  publishers_.clear();
-  mounts_.clear();
-  std::vector<FusedRing*> sinks;
-  std::vector<std::string> mounted_types;
-  for (const auto& pc : cfg_.outputs.publishers) {
-    const auto* desc = registries_.find_publisher(pc.type);
-    if (desc == nullptr) continue;  // load_config rejected it already
-    rings_.push_back(std::make_unique<FusedRing>(pc.queue_blocks));
-    sinks.push_back(rings_.back().get());
-    // A type's routes go to its first instance: two publishers cannot answer one path.
-    web::Mount* mount = nullptr;
-    if (!desc->http_prefixes.empty() &&
-        std::find(mounted_types.begin(), mounted_types.end(), pc.type) == mounted_types.end()) {
-      mounted_types.push_back(pc.type);
-      mounts_.push_back(std::make_shared<web::Mount>(desc->http_prefixes));
-      mount = mounts_.back().get();
+
+  // --- Sources: kept ones move over, new ones are built (started after the engine). -----------
+  std::vector<std::unique_ptr<acquisition::SourceHost>> sources(next.sources.size());
+  std::vector<std::size_t> new_sources;
+  for (std::size_t i = 0; i < next.sources.size(); ++i) {
+    if (src_from[i] >= 0) {
+      sources[i] = std::move(sources_[static_cast<std::size_t>(src_from[i])]);
+      continue;
     }
-    publishers_.push_back(
-        std::make_unique<PublisherHost>(pc, *desc, infos, *rings_.back(), registry_.get(), mount));
-  }
-  http_.set_site({infos, mounts_});
-  engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks));
-  // Sources.
-  sources_.clear();
-  for (const auto& sc : cfg_.sources) {
+    const auto& sc = next.sources[i];
     acquisition::SourceSpec spec;
     spec.name = sc.name;
     spec.descriptor = registries_.sources.find(sc.type);
@@ -504,7 +319,7 @@ void Daemon::build(std::vector<EngineChannel> previous) {
     for (const auto& sname : sc.streams) {
       const auto it = stream_id.find(sname);
       if (it == stream_id.end()) continue;
-      const StreamConfig& st = cfg_.streams[it->second];
+      const StreamConfig& st = next.streams[it->second];
       acquisition::StreamSetup setup;
       setup.stream_id = it->second;
       setup.binding.name = st.name;
@@ -513,61 +328,71 @@ void Daemon::build(std::vector<EngineChannel> previous) {
       setup.binding.calibration.offset = st.calibration.offset;
       setup.binding.calibration.sign = st.calibration.sign;
       setup.binding.calibration.unit_to_si = unit_to_si(st.unit);
-      setup.queue = queues_[it->second].get();
+      setup.queue = queues[it->second].get();
       spec.streams.push_back(std::move(setup));
     }
-    sources_.push_back(std::make_unique<acquisition::SourceHost>(std::move(spec)));
+    sources[i] = std::make_unique<acquisition::SourceHost>(std::move(spec));
+    new_sources.push_back(i);
   }
+
+  // --- Commit: what is not carried over goes (stopped already), the new pipeline runs. --------
+  std::vector<FusedRing*> sinks;
+  for (auto& r : rings) {
+    if (r) sinks.push_back(r.get());
+  }
+  std::vector<std::unique_ptr<PublisherHost>> publishers;
+  std::vector<std::unique_ptr<FusedRing>> kept_rings;
+  for (std::size_t i = 0; i < pubs.size(); ++i) {
+    if (!pubs[i]) continue;
+    publishers.push_back(std::move(pubs[i]));
+    kept_rings.push_back(std::move(rings[i]));
+  }
+  reused_ = fmt::format("{}/{} sources, {}/{} channels, {}/{} publishers kept running",
+                        next.sources.size() - new_sources.size(), next.sources.size(), kept_.size(),
+                        next.channels.size(), next.outputs.publishers.size() - started.size(),
+                        next.outputs.publishers.size());
+  sources_.clear();  // the old hosts not carried over (stopped above)
+  publishers_.clear();
+  engine_.reset();
+  queues_ = std::move(queues);
+  sources_ = std::move(sources);
+  publishers_ = std::move(publishers);
+  rings_ = std::move(kept_rings);
+  pub_mounts_.clear();
+  mounts_.clear();
+  for (auto& m : pub_mounts) {
+    if (m) mounts_.push_back(m);
+    pub_mounts_.push_back(std::move(m));
+  }
+  infos_ = infos;
+  cfg_ = std::move(next);
+  http_.set_site({infos_, mounts_});
+  engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks));
   bridge_->new_engine();
   bridge_->bind(cfg_, *engine_, sources_, publishers_, queues_);
   last_degraded_.assign(cfg_.channels.size(), 0);
   last_degraded_log_.assign(cfg_.channels.size(), {});
   suppressed_.assign(cfg_.channels.size(), 0);
   last_heartbeat_ = 0;
-
-  // Consumers first, and ready: a publisher still building its state when fusion starts
-  // would see its ring overflow (the monitoring publisher lost 1.4 s of 64 channels that way).
-  // Bounded, so a publisher that fails its setup (it is restarted with backoff) cannot hold
-  // the daemon back.
-  for (auto& p : publishers_) p->start();
-  const auto ready_by = std::chrono::steady_clock::now() + kPublisherSetupWait;
-  for (auto& p : publishers_) {
-    if (!p->wait_polling(ready_by)) {
-      spdlog::warn("publisher {}: not polling after {} s; starting acquisition anyway", p->name(),
-                   std::chrono::duration<double>(kPublisherSetupWait).count());
-    }
-  }
   engine_->start();
-  for (auto& s : sources_) s->start();
+  for (const std::size_t i : new_sources) sources_[i]->start();
   running_ = true;
 }
 
-void Daemon::teardown(std::vector<EngineChannel>* keep) {
+void Daemon::teardown() {
   if (!running_) return;
   for (auto& s : sources_) s->stop();
   if (engine_) {
     engine_->stop();  // fuses what is queued
     if (bridge_) bridge_->update(*engine_);
-    if (keep) *keep = engine_->take_channels();
   }
   for (auto& p : publishers_) p->stop();
   sources_.clear();
   publishers_.clear();
   rings_.clear();
+  pub_mounts_.clear();
   engine_.reset();
   running_ = false;
-}
-
-void Daemon::reload(DaemonConfig cfg) {
-  std::vector<EngineChannel> previous;
-  teardown(&previous);
-  const bool http_changed = !(cfg.http == cfg_.http);
-  cfg_ = std::move(cfg);
-  if (http_changed) {
-    http_.stop();
-    if (cfg_.http.enabled) http_.start(cfg_.http);
-  }
-  build(std::move(previous));
 }
 
 void Daemon::reload_failed() {
@@ -578,7 +403,7 @@ void Daemon::reload_succeeded() {
 }
 
 void Daemon::stop() {
-  teardown(nullptr);
+  teardown();
   http_.stop();
 }
 

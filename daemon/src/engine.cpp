@@ -139,7 +139,10 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
     out.first_index = r.first_k2 - lag;
     // The block's samples[i] was acquired i periods after samples[0]; overlap dropped at the
     // front (r.skip) moves the fused block's first sample that many periods later.
-    const double period_ns = ch.info.fs_hz > 0 ? 1e9 / ch.info.fs_hz : 0.0;
+    // Periods on the acquisition clock: the block's own (a replay faster than real time has
+    // shorter ones), else nominal.
+    const double period_ns =
+        b.period_ns > 0 ? b.period_ns : (ch.info.fs_hz > 0 ? 1e9 / ch.info.fs_hz : 0.0);
     out.mono_time_ns = b.mono_time_ns + std::llround(period_ns * static_cast<double>(r.skip - lag));
     out.drift = cs.drift;
     out.drift_rate = cs.drift_rate;

@@ -131,23 +131,17 @@ int run(const std::string& path, const PluginRegistries& reg) {
         spdlog::error("reload rejected, keeping the running configuration:\n{}", errs);
         daemon.reload_failed();
       } else {
-        DaemonConfig previous = daemon.config();
         try {
           daemon.reload(*next);
           daemon.reload_succeeded();
           std::string kept;
           for (const auto& k : daemon.kept_channels()) kept += (kept.empty() ? "" : ", ") + k;
-          spdlog::info("reloaded: {}; filter state kept for: {}", summary(*next),
-                       kept.empty() ? "none" : kept);
+          spdlog::info("reloaded: {}; {}; filter state kept for: {}", summary(*next),
+                       daemon.reuse_summary(), kept.empty() ? "none" : kept);
         } catch (const std::exception& e) {
-          spdlog::error("reload failed ({}); restoring the previous configuration", e.what());
+          // Daemon::reload restored what it had touched: the running configuration goes on.
+          spdlog::error("reload failed ({}); the running configuration is kept", e.what());
           daemon.reload_failed();
-          try {
-            daemon.reload(previous);
-          } catch (const std::exception& e2) {
-            spdlog::critical("cannot restore the previous configuration: {}", e2.what());
-            return 1;
-          }
         }
       }
     }

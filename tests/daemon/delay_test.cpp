@@ -143,5 +143,22 @@ TEST(PipelineDelay, MaxSpeedStampsAreNotInTheFutureEither) {
   EXPECT_GE(engine_min, 0.0);
 }
 
+// At speed 20 samples are acquired 1/20 of a period apart: the stamps must say so, or the last
+// sample of a long write lands in the future and the delay gauge goes negative (it did, -0.4 ms).
+TEST(PipelineDelay, FasterThanRealTimeStampsFollowTheReplayClock) {
+  double engine_min = 0.0;
+  run_until("20", 80, engine_min);  // 2 s of signal: 100 blocks
+  ProbeLog& log = probe_log();
+  std::lock_guard lock(log.mu);
+  ASSERT_GE(log.delays_s.size(), 80U);
+  EXPECT_GE(engine_min, 0.0) << "vibfuse_fusion_delay_seconds went negative";
+  for (std::size_t i = 1; i < log.first_index.size(); ++i) {
+    const double dt_ns = static_cast<double>(log.first_ns[i] - log.first_ns[0]);
+    const double want_ns =
+        static_cast<double>(log.first_index[i] - log.first_index[0]) * 1e9 / (20.0 * log.fs_hz);
+    ASSERT_NEAR(dt_ns, want_ns, 2.0) << "block " << i;
+  }
+}
+
 }  // namespace
 }  // namespace vibfuse::daemon

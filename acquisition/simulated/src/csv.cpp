@@ -93,4 +93,24 @@ std::optional<Header> parse_magic(std::string_view line, std::string& error) {
   return h;
 }
 
+std::size_t decode_row(std::string_view line, std::size_t n_names,
+                       std::span<const ColumnRef> columns, bool low_due,
+                       std::vector<std::string_view>& fields,
+                       std::span<std::optional<double>> values) {
+  for (auto& v : values) v.reset();
+  split(line, fields);
+  if (fields.size() != n_names) return 1;
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < columns.size() && i < values.size(); ++i) {
+    const auto field = fields[columns[i].index];
+    if (columns[i].low_rate && !low_due) {
+      if (!field.empty()) ++bad;  // a low-rate value off the r*k1 grid
+      continue;
+    }
+    values[i] = parse_number(field);
+    if (!values[i]) ++bad;
+  }
+  return bad;
+}
+
 }  // namespace vibfuse::acquisition::csv

@@ -365,31 +365,20 @@ class ReplayFeed final : public Feed {
     }
     check_rate(w, low ? header_.rate_hz / header_.ratio : header_.rate_hz);
     columns_.push_back(Column{static_cast<std::size_t>(it - names_.begin()), w, low});
+    refs_.push_back(csv::ColumnRef{columns_.back().index, low});
+    values_.resize(columns_.size());
   }
 
   void row(std::int64_t k2, const Stamp& stamp) {
-    csv::split(line_, fields_);
-    if (fields_.size() != names_.size()) {
-      bad();
-      return;
-    }
     const auto r = static_cast<std::int64_t>(header_.ratio);
-    const bool low_due = k2 % r == 0;
-    for (const auto& col : columns_) {
-      const auto field = fields_[col.index];
-      if (col.low_rate && !low_due) {
-        if (!field.empty()) bad();  // a low-rate value off the r*k1 grid
-        continue;
-      }
-      const auto v = csv::parse_number(field);
-      if (!v) {
-        bad();
-        continue;
-      }
-      const double value = *v;
-      const auto index = col.low_rate ? k2 / r : k2;
-      col.writer->write(index, std::span<const double>(&value, 1),
-                        stamp.at(static_cast<double>(k2) / header_.rate_hz));
+    const auto n_bad = csv::decode_row(line_, names_.size(), refs_, k2 % r == 0, fields_, values_);
+    if (n_bad > 0) counters_.bad_input.fetch_add(n_bad, std::memory_order_relaxed);
+    for (std::size_t i = 0; i < columns_.size(); ++i) {
+      if (!values_[i]) continue;
+      const double value = *values_[i];
+      const auto index = columns_[i].low_rate ? k2 / r : k2;
+      columns_[i].writer->write(index, std::span<const double>(&value, 1),
+                                stamp.at(static_cast<double>(k2) / header_.rate_hz));
     }
   }
 
@@ -400,6 +389,8 @@ class ReplayFeed final : public Feed {
   csv::Header header_;
   std::vector<std::string> names_;
   std::vector<Column> columns_;
+  std::vector<csv::ColumnRef> refs_;           // columns_' positions, for csv::decode_row
+  std::vector<std::optional<double>> values_;  // one row's decoded cells, one per column
   std::string line_;
   std::vector<std::string_view> fields_;
   std::int64_t next_k2_ = 0;
@@ -453,6 +444,10 @@ class SimulatedSource final : public SourcePlugin {
                       ? 1.0
                       : csv::parse_number(settings_.speed).value_or(1.0);
     stamp.t0_ns = mono_now_ns();
+    // Paced faster (or slower) than real time, samples are acquired 1/speed periods apart.
+    for (auto* s : slots) {
+      if (s && stamp.paced) s->set_time_scale(1.0 / stamp.speed);
+    }
     const auto t0 = std::chrono::steady_clock::time_point(std::chrono::nanoseconds(stamp.t0_ns));
     const double end_s = settings_.duration_s > 0 ? settings_.duration_s : 0.0;
     if (ctx.counters) ctx.counters->connected.store(1, std::memory_order_relaxed);

@@ -30,6 +30,9 @@ struct SampleBlock {
   std::uint32_t flags = 0;        ///< BlockFlag bits
   std::int64_t first_index = 0;   ///< index of samples[0] on the stream's sample clock
   std::int64_t mono_time_ns = 0;  ///< CLOCK_MONOTONIC when the first sample was acquired, ns
+  /// Time between samples on the acquisition clock, ns; 0 = the stream's nominal period. Differs
+  /// from it when a source runs faster than real time (a replay at speed 20).
+  double period_ns = 0.0;
   std::array<double, kBlockCapacity> samples{};  ///< calibrated values, SI (m/s^2)
 };
 

@@ -51,6 +51,9 @@ class StreamWriter {
   void write(std::int64_t first_index, std::span<const double> raw, std::int64_t mono_time_ns,
              std::uint32_t flags = 0);
   void flush();
+  /// Wall seconds per signal second of what the plugin writes (1 = real time; 0.05 for a replay
+  /// at speed 20), so the per-block acquisition times of a long write stay true.
+  void set_time_scale(double wall_per_signal);
   /// Flushes, and flags the next block kBlockRestart (the host calls it when it rebuilds the
   /// plugin, so the consumer knows the sample clock may have restarted).
   void mark_restart();
@@ -83,7 +86,7 @@ class StreamWriter {
   StreamQueue& queue_;
   SampleBlock* pending_ = nullptr;
   std::int64_t next_index_ = 0;
-  double sample_period_ns_ = 0.0;  ///< 1e9 / nominal rate, for per-block timestamps
+  double sample_period_ns_ = 0.0;  ///< acquisition-clock period (nominal x time scale), ns
   std::atomic<std::uint64_t> dropped_no_block_{0};
   std::atomic<std::uint64_t> dropped_samples_no_block_{0};
   std::atomic<std::uint64_t> gaps_{0};

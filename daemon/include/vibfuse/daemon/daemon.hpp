@@ -32,8 +32,11 @@ class Daemon {
 
   /// Builds and starts everything. Throws std::runtime_error (e.g. HTTP port busy).
   void start(DaemonConfig cfg);
-  /// Replaces the running configuration. Channels whose settings and streams are unchanged keep
-  /// their filter state. Throws if the new pipeline cannot start (the caller logs it).
+  /// Replaces the running configuration by its difference: unchanged sources, stream queues,
+  /// channels (filter state) and publishers (threads, sockets, clients, files) go on untouched;
+  /// changed ones are rebuilt. A changed publisher (or HTTP server) must come up before anything
+  /// else is touched; if it does not, the running ones are restored and this throws
+  /// std::runtime_error with the reason (the caller counts the reload as an error).
   void reload(DaemonConfig cfg);
   /// Counts a reload outcome in vibfuse_config_reloads_total.
   void reload_failed();
@@ -63,31 +66,32 @@ class Daemon {
   [[nodiscard]] const Engine* engine() const { return engine_.get(); }
   /// Channel states kept by the last reload (names), for logs and tests.
   [[nodiscard]] const std::vector<std::string>& kept_channels() const { return kept_; }
+  /// What the last start or reload carried over ("2/2 sources, ... kept running"), for the log.
+  [[nodiscard]] const std::string& reuse_summary() const { return reused_; }
 
  private:
-  void build(std::vector<EngineChannel> previous);
-  void teardown(std::vector<EngineChannel>* keep);
+  /// Moves the pipeline from cfg_ to `next` (from nothing at start). `reloading`: a changed
+  /// publisher that fails to come up rolls the publishers back and throws.
+  void apply(DaemonConfig next, bool reloading);
+  void teardown();
 
   const PluginRegistries& registries_;
   DaemonConfig cfg_;
   std::shared_ptr<prometheus::Registry> registry_;
   web::HttpServer http_;
-  /// Publisher routes on the HTTP server, by publisher name; kept across publisher restarts.
+  /// Publisher routes on the HTTP server (the non-null pub_mounts_), kept across publisher
+  /// restarts and reloads that keep the publisher.
   std::vector<std::shared_ptr<web::Mount>> mounts_;
+  std::vector<std::shared_ptr<web::Mount>> pub_mounts_;  ///< per publisher (parallel), or null
+  std::vector<outputs::ChannelInfo> infos_;              ///< the running channel table
   std::unique_ptr<MetricsBridge> bridge_;
   std::vector<std::unique_ptr<acquisition::StreamQueue>> queues_;  // index = stream id
   std::vector<std::unique_ptr<acquisition::SourceHost>> sources_;
-  std::vector<std::unique_ptr<FusedRing>> rings_;
-  std::vector<std::unique_ptr<PublisherHost>> publishers_;
+  std::vector<std::unique_ptr<FusedRing>> rings_;           // parallel to publishers_
+  std::vector<std::unique_ptr<PublisherHost>> publishers_;  // index = cfg_.outputs.publishers
   std::unique_ptr<Engine> engine_;
   std::vector<std::string> kept_;
-  /// The running channels' settings, to decide on reload which filter states to keep.
-  struct KeptConfig {
-    ChannelConfig ch;
-    StreamConfig high;
-    StreamConfig low;
-  };
-  std::map<std::string, KeptConfig> prev_cfg_channels_;
+  std::string reused_;
   std::uint64_t last_heartbeat_ = 0;
   std::vector<int> last_degraded_;
   std::vector<std::chrono::steady_clock::time_point> last_degraded_log_;

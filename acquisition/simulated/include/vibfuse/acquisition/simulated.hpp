@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -35,6 +36,22 @@ std::optional<Header> parse_magic(std::string_view line, std::string& error);
 void split(std::string_view line, std::vector<std::string_view>& out);
 /// Parses one numeric field; nullopt when empty, not a number, or not finite.
 std::optional<double> parse_number(std::string_view field);
+
+/// A column a replay reads: its position in line 2's names and whether it is a low-rate stream
+/// (a value only on rows k2 = r*k1). Plain data.
+struct ColumnRef {
+  std::size_t index = 0;
+  bool low_rate = false;
+};
+/// Decodes one data row (a line after the two header lines) for `columns`: values[i] is column
+/// i's number, or nullopt where it is absent, malformed or not due. `low_due` says whether this
+/// row is on the low-rate grid. Returns the number of bad entries: 1 for a row whose field count
+/// differs from `n_names` (every value nullopt), else one per malformed cell and per low-rate
+/// value off the grid. `fields` is scratch (reused). values.size() must be columns.size().
+std::size_t decode_row(std::string_view line, std::size_t n_names,
+                       std::span<const ColumnRef> columns, bool low_due,
+                       std::vector<std::string_view>& fields,
+                       std::span<std::optional<double>> values);
 
 }  // namespace csv
 
