@@ -11,6 +11,13 @@ if(VIBFUSE_WERROR)
   target_compile_options(vibfuse_warnings INTERFACE -Werror)
 endif()
 
+if(VIBFUSE_FUZZ AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # The fuzz build instruments every library, so the targets that link them (the config loader,
+  # the HTTP routes) are guided by coverage inside library code and checked by ASan/UBSan there.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 if(VIBFUSE_SANITIZE)
   add_compile_options(-fsanitize=${VIBFUSE_SANITIZE} -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${VIBFUSE_SANITIZE})

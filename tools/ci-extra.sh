@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The CI checks that need builds of their own, after `make test`: ThreadSanitizer on the
-# concurrent code, bounded libFuzzer runs with corpus replay, clang-format conformance.
+# concurrent code, the whole suite under ASan + UBSan, bounded libFuzzer runs with corpus replay,
+# clang-format conformance.
 # Each step is a script of its own so a developer can run one alone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,5 +18,7 @@ step() {
 
 step "clang-format" tools/check-format.sh
 [ -x tools/ci-tsan.sh ] && step "thread sanitizer" tools/ci-tsan.sh
+# ASan+UBSan first: it builds the fuzz build directory whole, so fuzzing only runs its targets.
+[ -x tools/ci-asan.sh ] && step "address + undefined-behaviour sanitizers" tools/ci-asan.sh
 [ -x tools/ci-fuzz.sh ] && step "fuzzing" tools/ci-fuzz.sh
 exit 0

@@ -15,7 +15,8 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DVIBFUSE_BUILD_BENCH=OFF >"$build.configure.log" 2>&1 || { cat "$build.configure.log"; exit 1; }
 
 # target:corpus directory (under tests/fuzz/corpus)
-targets=(fuzz_can_frame:can fuzz_candump:candump fuzz_registers:registers)
+targets=(fuzz_can_frame:can fuzz_candump:candump fuzz_registers:registers fuzz_config:config
+  fuzz_csv:csv fuzz_stream_msg:stream_msg fuzz_http_route:http_route)
 all_targets=$(ninja -C "$build" -t targets all 2>/dev/null || true)
 present=()
 for tc in "${targets[@]}"; do

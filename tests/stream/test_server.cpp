@@ -217,6 +217,58 @@ TEST(StreamServer, ConnectionLimitRefusesPolitelyAndCounts) {
   EXPECT_TRUE(accepted);
 }
 
+// An idle connection (connected, never subscribed) and a stalled one (subscribed, reads nothing)
+// are closed after their timeouts and counted, so neither can hold a max_clients slot forever;
+// a subscribed client that reads is never touched.
+TEST(StreamServer, IdleAndStalledClientsAreClosedAndFreeTheirSlots) {
+  auto s = local_settings();
+  s.max_clients = 2;
+  s.subscribe_timeout_s = 0.3;
+  s.stall_timeout_s = 0.5;
+  s.send_buffer_bytes = 4096;
+  s.client_queue_blocks = 8;
+  PublisherHarness h(s, two_channels());
+  StreamClient idle;
+  idle.connect("127.0.0.1", h.port());
+  ASSERT_TRUE(idle.accepted());
+  StreamClient reader;
+  reader.connect("127.0.0.1", h.port());
+  ASSERT_TRUE(reader.accepted());
+  ASSERT_EQ(reader.subscribe({"mill.de.x"}).size(), 1U);
+  // Full: a third is refused until the idle one has been closed.
+  bool accepted = false;
+  auto stalled = std::make_unique<StreamClient>();
+  for (int i = 0; i < 300 && !accepted; ++i) {
+    stalled = std::make_unique<StreamClient>();
+    stalled->connect("127.0.0.1", h.port());
+    accepted = stalled->accepted();
+    if (!accepted) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_TRUE(accepted) << "the idle client kept its slot";
+  EXPECT_EQ(h.metric("vibfuse_wavestream_clients_closed_total", "no_subscribe"), 1.0);
+  ASSERT_EQ(stalled->subscribe({"mill.nde.y"}).size(), 1U);
+  // Channel 1 goes only to the client that never reads: its writes stall and it is closed; the
+  // reader of channel 0 gets every block meanwhile.
+  std::int64_t next = 0;
+  Received r;
+  const auto limit = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (h.metric("vibfuse_wavestream_clients_closed_total", "stalled") < 1.0 &&
+         std::chrono::steady_clock::now() < limit) {
+    h.feed(1, next, 512);
+    h.feed(0, next, 512);
+    ASSERT_TRUE(reader.read(r, 5.0));
+    ASSERT_EQ(r.data.first_index, next);
+    next += 512;
+  }
+  EXPECT_EQ(h.metric("vibfuse_wavestream_clients_closed_total", "stalled"), 1.0);
+  EXPECT_EQ(h.metric("vibfuse_wavestream_clients_closed_total", "no_subscribe"), 1.0);
+  // The reader is still served after both timeouts passed.
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  h.feed(0, next, 512);
+  ASSERT_TRUE(reader.read(r, 5.0));
+  EXPECT_EQ(r.data.first_index, next);
+}
+
 TEST(StreamServer, UnknownChannelAndMalformedMessages) {
   PublisherHarness h(local_settings(), two_channels());
   StreamClient c;

@@ -11,6 +11,8 @@
 #include <array>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <chrono>
 #include <cstdint>
 #include <ctime>
 #include <deque>
@@ -47,6 +49,8 @@ struct Metrics {
   prometheus::Counter* live_frames_sent;
   prometheus::Counter* live_frames_skipped;
   prometheus::Gauge* live_clients;
+  prometheus::Counter* closed_no_subscribe;  ///< clients closed for never subscribing
+  prometheus::Counter* closed_stalled;       ///< clients closed for taking nothing
   explicit Metrics(prometheus::Registry& r);
 };
 
@@ -103,6 +107,8 @@ class Client : public std::enable_shared_from_this<Client> {
   void send_control(std::vector<std::uint8_t> msg);
   void pump();
   void fail_protocol(const std::string& why);
+  /// Every second: closes a client that never subscribed or whose write is stuck.
+  void watch();
 
   Server& srv_;
   tcp::socket sock_;
@@ -121,6 +127,10 @@ class Client : public std::enable_shared_from_this<Client> {
   std::array<std::uint8_t, kHeaderBytes> header_{};
   std::vector<std::uint8_t> payload_;
   std::vector<asio::const_buffer> gather_;
+  asio::steady_timer watchdog_;
+  std::chrono::steady_clock::time_point connected_at_ = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point write_since_{};  // start of the pending write
+  bool subscribed_once_ = false;
 };
 
 class LiveSession;

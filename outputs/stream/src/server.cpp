@@ -55,6 +55,14 @@ Metrics::Metrics(prometheus::Registry& r) {
                     .Help("Fused blocks with an unknown channel or count, ignored")
                     .Register(r)
                     .Add({});
+  auto& closed = prometheus::BuildCounter()
+                     .Name("vibfuse_wavestream_clients_closed_total")
+                     .Help(
+                         "Stream clients the server closed: no_subscribe (none within "
+                         "subscribe_timeout_s), stalled (took nothing for stall_timeout_s)")
+                     .Register(r);
+  closed_no_subscribe = &closed.Add({{"reason", "no_subscribe"}});
+  closed_stalled = &closed.Add({{"reason", "stalled"}});
   clients = &prometheus::BuildGauge()
                  .Name("vibfuse_wavestream_clients")
                  .Help("Stream clients connected")

@@ -48,7 +48,19 @@ const config::Schema<StreamSettings>& StreamSettings::schema() {
         .field("poll_period_s", &StreamSettings::poll_period_s,
                {.doc = "how often the publisher thread takes fused blocks when idle, s.",
                 .min = 0.0001,
-                .max = 0.1});
+                .max = 0.1})
+        .field("subscribe_timeout_s", &StreamSettings::subscribe_timeout_s,
+               {.doc = "a stream client that has not subscribed this long after connecting is "
+                       "closed and counted (reason no_subscribe), so idle connections cannot "
+                       "hold the max_clients slots, s.",
+                .min = 0.1,
+                .max = 3600})
+        .field("stall_timeout_s", &StreamSettings::stall_timeout_s,
+               {.doc = "a stream client whose pending write has not completed for this long is "
+                       "closed and counted (reason stalled), s. Its blocks are dropped and "
+                       "counted meanwhile, as for any slow client.",
+                .min = 0.1,
+                .max = 3600});
     sc.check([](const StreamSettings& v, const YAML::Node& map, const config::Context& c) {
       std::string h;
       std::uint16_t p = 0;

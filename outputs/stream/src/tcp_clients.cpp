@@ -18,7 +18,8 @@ Client::Client(Server& srv, tcp::socket sock, std::size_t queue_blocks, std::siz
       slots_(queue_blocks * kSlotBytes),
       slot_len_(queue_blocks, 0),
       dropped_since_sent_(n_channels, 0),
-      subscribed_(n_channels, false) {
+      subscribed_(n_channels, false),
+      watchdog_(sock_.get_executor()) {
   boost::system::error_code ec;
   const auto ep = sock_.remote_endpoint(ec);
   peer = ec ? std::string("?") : ep.address().to_string() + ":" + std::to_string(ep.port());
@@ -31,6 +32,34 @@ void Client::start() {
   for (const auto& c : srv_.channels()) h.channels.push_back({c.id, c.fs_hz, c.name});
   send_control(encode_hello(h));
   read_header();
+  watch();
+}
+
+void Client::watch() {
+  watchdog_.expires_after(std::chrono::seconds(1));
+  watchdog_.async_wait([self = shared_from_this()](const boost::system::error_code& ec) {
+    if (ec || self->closed_) return;
+    const auto now = std::chrono::steady_clock::now();
+    const auto& s = self->srv_.settings();
+    const auto after = [&](std::chrono::steady_clock::time_point t, double limit_s) {
+      return std::chrono::duration<double>(now - t).count() > limit_s;
+    };
+    if (!self->subscribed_once_ && after(self->connected_at_, s.subscribe_timeout_s)) {
+      self->srv_.metrics().closed_no_subscribe->Increment();
+      spdlog::warn("stream: client {}: no subscribe within {} s; closing", self->peer,
+                   s.subscribe_timeout_s);
+      self->close();
+      return;
+    }
+    if (self->writing_ && after(self->write_since_, s.stall_timeout_s)) {
+      self->srv_.metrics().closed_stalled->Increment();
+      spdlog::warn("stream: client {}: a write pending for over {} s; closing", self->peer,
+                   s.stall_timeout_s);
+      self->close();
+      return;
+    }
+    self->watch();
+  });
 }
 
 void Client::offer(std::uint32_t channel, const std::uint8_t* frame, std::size_t bytes) {
@@ -83,6 +112,7 @@ void Client::pump() {
     return;
   }
   writing_ = true;
+  write_since_ = std::chrono::steady_clock::now();
   asio::async_write(sock_, gather_,
                     [self = shared_from_this()](const boost::system::error_code& ec, std::size_t) {
                       self->writing_ = false;
@@ -155,6 +185,7 @@ void Client::on_message() {
   if (!unknown.empty())
     send_control(encode_error(ErrorCode::kUnknownChannel, "unknown channel(s): " + unknown));
   subscribed_ = want;
+  subscribed_once_ = true;
   std::vector<std::uint32_t> ids;
   for (std::size_t i = 0; i < want.size(); ++i) {
     if (want[i]) ids.push_back(chans[i].id);
@@ -174,6 +205,7 @@ void Client::fail_protocol(const std::string& why) {
 void Client::close() {
   if (closed_) return;
   closed_ = true;
+  watchdog_.cancel();
   boost::system::error_code ec;
   sock_.shutdown(tcp::socket::shutdown_both, ec);
   sock_.close(ec);

@@ -28,6 +28,8 @@ struct StreamSettings {
   double live_rate_hz = 15.0;            ///< live-view frames per second
   std::uint32_t live_max_points = 4096;  ///< min/max pairs per live frame (pixels)
   double poll_period_s = 0.002;
+  double subscribe_timeout_s = 10.0;  ///< a client must subscribe within this after connecting, s
+  double stall_timeout_s = 30.0;      ///< a client whose write is pending longer is closed, s
   static const config::Schema<StreamSettings>& schema();
 };
 
