@@ -12,7 +12,8 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
  && cmake --build /build --target vibfused -j"$(nproc)" \
  && strip /build/bin/vibfused
 
-FROM debian:12-slim AS runtime
+# The runtime base: the shared libraries vibfused links and its unprivileged user.
+FROM debian:12-slim AS runtime-base
 ENV DEBIAN_FRONTEND=noninteractive
 RUN apt-get update -q \
  && apt-get install -y -q --no-install-recommends \
@@ -20,12 +21,21 @@ RUN apt-get update -q \
       libmodbus5 libsystemd0 libboost-system1.74.0 libssl3 ca-certificates \
  && rm -rf /var/lib/apt/lists/* \
  && useradd --system --no-create-home --shell /usr/sbin/nologin vibfuse
-COPY --from=build /build/bin/vibfused /usr/bin/vibfused
 COPY docker/vibfused.yaml /etc/vibfuse/vibfused.yaml
-USER vibfuse
 # 9787 HTTP (web UI, metrics, API, live view), 7878 fused-waveform TCP stream. The container
 # listens on all interfaces (docker/vibfused.yaml) so Prometheus in the compose network can
 # scrape it; the host publishes them on loopback only (compose.yaml).
 EXPOSE 9787 7878
 ENTRYPOINT ["/usr/bin/vibfused"]
 CMD ["--config", "/etc/vibfuse/vibfused.yaml"]
+
+# The image from a vibfused already built on a Debian 12 host (CI: tools/ci-container.sh, so the
+# daemon is not compiled twice): `--target prebuilt` with build/bin/vibfused in the context.
+FROM runtime-base AS prebuilt
+COPY build/bin/vibfused /usr/bin/vibfused
+USER vibfuse
+
+# The default target: compiled in the build stage above.
+FROM runtime-base AS runtime
+COPY --from=build /build/bin/vibfused /usr/bin/vibfused
+USER vibfuse

@@ -21,4 +21,5 @@ step "clang-format" tools/check-format.sh
 # ASan+UBSan first: it builds the fuzz build directory whole, so fuzzing only runs its targets.
 [ -x tools/ci-asan.sh ] && step "address + undefined-behaviour sanitizers" tools/ci-asan.sh
 [ -x tools/ci-fuzz.sh ] && step "fuzzing" tools/ci-fuzz.sh
+[ -x tools/ci-container.sh ] && step "container image" tools/ci-container.sh
 exit 0
