@@ -67,7 +67,7 @@ if(VIBFUSE_DPKG_SHLIBDEPS)
   set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 else()
   set(CPACK_DEBIAN_PACKAGE_DEPENDS
-      "libc6, libstdc++6, libgcc-s1, libfmt9, libspdlog1.10, libyaml-cpp0.7, libprometheus-cpp-core1.0, libssl3, libmodbus5, libsystemd0")
+      "libc6, libstdc++6, libgcc-s1, libfmt9, libspdlog1.10, libyaml-cpp0.7, libprometheus-cpp-core1.0, libssl3, libmodbus5, libsystemd0, libmosquitto1")
 endif()
 # The config is the operator's: dpkg keeps local edits on upgrade (conffile); the postinst
 # reloads systemd so the unit is seen.

@@ -19,7 +19,7 @@ endif()
 
 # Plugin libraries registered in src/builtin_plugins.cpp, linked when they exist in this build.
 # Add a library's name here together with its line in builtin_plugins.cpp.
-set(vibfuse_plugin_libs source_simulated source_modbus source_can alarms stream recorder)
+set(vibfuse_plugin_libs source_simulated source_modbus source_can alarms stream recorder mqtt)
 foreach(lib ${vibfuse_plugin_libs})
   if(TARGET vibfuse::${lib})
     string(TOUPPER ${lib} LIB)

@@ -8,11 +8,13 @@ build_pkgs=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libboost-dev libboost-system-dev libmodbus-dev libspdlog-dev libfmt-dev
   libyaml-cpp-dev prometheus-cpp-dev nlohmann-json3-dev libssl-dev libgtest-dev libgmock-dev libbenchmark-dev libsystemd-dev
+  libmosquitto-dev
 )
 test_pkgs=(
   clang libclang-rt-14-dev python3 python3-pymodbus python3-serial python3-serial-asyncio python3-can socat prometheus mbpoll docker-compose python3-yaml
   curl sox qemu-system-x86 busybox-static kmod cpio xz-utils can-utils systemd
   chromium chromium-driver python3-selenium openssl
+  mosquitto python3-paho-mqtt
 )
 
 want=("${build_pkgs[@]}")

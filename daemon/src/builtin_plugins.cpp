@@ -29,6 +29,9 @@
 #ifdef VIBFUSE_HAVE_RECORDER
 #include "vibfuse/recorder/recorder.hpp"
 #endif
+#ifdef VIBFUSE_HAVE_MQTT
+#include "vibfuse/mqtt/publisher.hpp"
+#endif
 
 namespace vibfuse::daemon {
 
@@ -54,6 +57,9 @@ void register_builtin_plugins(PluginRegistries& registries) {
 #endif
 #ifdef VIBFUSE_HAVE_RECORDER
   registries.publishers.push_back(recorder::recorder_publisher_descriptor());
+#endif
+#ifdef VIBFUSE_HAVE_MQTT
+  registries.publishers.push_back(mqtt::mqtt_publisher_descriptor());
 #endif
   (void)registries;
 }

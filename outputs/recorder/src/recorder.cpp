@@ -188,6 +188,7 @@ struct Recorder::Metrics {
 
 /// Per-channel state: the open recording and the event capture machinery.
 struct Recorder::Channel {
+  std::uint32_t id = 0;  // ChannelInfo::id
   bool enabled = false;
   double fs_hz = 0.0;
   std::uint32_t rate_hz = 0;
@@ -204,6 +205,11 @@ struct Recorder::Channel {
   std::size_t pre_filled = 0;
   WavWriter ev;
   std::uint64_t post_left = 0;
+  // The running capture, for its announcement on the bus: first sample, trigger, reason.
+  std::int64_t ev_first_index = 0;
+  std::int64_t ev_trigger_index = 0;
+  std::int64_t ev_trigger_time_ns = 0;  // CLOCK_REALTIME
+  TriggerReason ev_reason = TriggerReason::kManual;
   bool have_index = false;
   // A trigger waiting for its sample position (or for the next block).
   bool pending = false;
@@ -236,6 +242,7 @@ Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channel
   }
   for (const auto& ci : info_) {
     auto c = std::make_unique<Channel>();
+    c->id = ci.id;
     c->enabled = s_.channels.empty() ||
                  std::find(s_.channels.begin(), s_.channels.end(), ci.name) != s_.channels.end();
     c->fs_hz = ci.fs_hz;
@@ -336,6 +343,9 @@ bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t 
     return false;
   }
   spdlog::info("recorder: event capture ({}) on {} -> {}", reason_name(why), c.name, path);
+  c.ev_trigger_index = trigger_index;
+  c.ev_trigger_time_ns = trigger_time_ns + realtime_offset_ns_;
+  c.ev_reason = why;
   // The ring holds [position - pre_filled, position); the capture wants
   // [trigger_index - pre_n, trigger_index + post_n). The trigger may lie behind `position` when
   // the alarm reached the recorder late: the ring's extra event_max_delay_s covers that.
@@ -343,6 +353,7 @@ bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t 
   const auto oldest = position - static_cast<std::int64_t>(c.pre_filled);
   const auto from = std::max(oldest, trigger_index - static_cast<std::int64_t>(c.pre_n));
   const auto to = std::min(position, trigger_index + post_n);
+  c.ev_first_index = from < to && c.pre.size() > 0 ? from : position;
   if (from < to && c.pre.size() > 0) {
     const std::size_t cap = c.pre.size();
     std::size_t at =
@@ -371,7 +382,10 @@ void Recorder::on_event(const outputs::Event& e) {
     ++stat;
     m->Increment();
   };
-  if (e.kind == outputs::EventKind::kAcknowledge) return;  // a command to the alarms, no trigger
+  // A command to the alarms, or a capture announcement (ours): no trigger.
+  if (e.kind == outputs::EventKind::kAcknowledge || e.kind == outputs::EventKind::kCaptureWritten) {
+    return;
+  }
   TriggerReason why = TriggerReason::kManual;
   bool wanted = false;
   if (e.kind == outputs::EventKind::kManual) {
@@ -413,7 +427,23 @@ void Recorder::finish_event(Channel& c) {
   c.post_left = 0;
   ++stats_.events_written;
   closed_events_.push_back({path, bytes});
+  announce_capture(c, path);
   enforce_retention();
+}
+
+void Recorder::announce_capture(const Channel& c, const std::string& path) {
+  if (events_ == nullptr) return;
+  outputs::Event e;
+  e.kind = outputs::EventKind::kCaptureWritten;
+  e.channel = c.id;
+  e.sample_index = c.ev_first_index;
+  e.trigger_index = c.ev_trigger_index;
+  e.trigger_time_ns = c.ev_trigger_time_ns;
+  e.set_name(reason_name(c.ev_reason));
+  if (!e.set_path(path)) {
+    spdlog::warn("recorder: capture path {} too long for the event bus; not announced", path);
+  }
+  events_->publish(e);
 }
 
 void Recorder::consume(const outputs::FusedBlock& b) {
@@ -578,6 +608,7 @@ void Recorder::close() {
 
 void RecorderPublisher::run(outputs::PublisherContext& ctx) {
   Recorder r(settings_, ctx.channels, ctx.registry);
+  r.announce_captures_on(ctx.events);
   // Capture downloads are written asynchronously and progressed by poll() in this loop, so a
   // slow browser never holds up recording.
   boost::asio::io_context io(1);

@@ -24,6 +24,10 @@ enum class EventKind : std::uint16_t {
   /// An operator acknowledged the latched alarms of `channel` (kAllChannels: of every channel);
   /// the monitoring publisher releases those whose condition is gone (docs/alarms.md).
   kAcknowledge = 3,
+  /// The recorder finished an event capture file of `channel` (a complete mono float32 WAV):
+  /// `path`, `sample_index` = its first sample, `trigger_index` / `trigger_time_ns`, `name` = the
+  /// trigger reason (alarm, manual, threshold). The MQTT uplink sends it (docs/mqtt.md).
+  kCaptureWritten = 4,
 };
 
 /// Event::channel of a command meant for every channel (kAcknowledge).
@@ -41,12 +45,25 @@ struct Event {
   std::uint8_t health = 0;        ///< kAlarm: 1 when it is a sensor-health alarm
   std::uint8_t reserved[7] = {};  ///< zero; keeps the layout explicit
   std::array<char, 40> name{};    ///< kAlarm: alarm name (NUL-terminated, truncated)
+  std::int64_t trigger_index = -1;  ///< kCaptureWritten: sample index of the trigger
+  std::int64_t trigger_time_ns = 0;  ///< kCaptureWritten: trigger time, CLOCK_REALTIME ns
+  /// kCaptureWritten: the file's path (NUL-terminated; empty when it did not fit: the uplink then
+  /// counts the capture as not sent rather than open a truncated path).
+  std::array<char, 176> path{};
 
   void set_name(std::string_view n) noexcept {
     name.fill('\0');
     std::memcpy(name.data(), n.data(), n.size() < name.size() ? n.size() : name.size() - 1);
   }
   [[nodiscard]] std::string_view name_view() const noexcept { return {name.data()}; }
+  /// Sets `path`; false (and `path` empty) when `p` does not fit.
+  bool set_path(std::string_view p) noexcept {
+    path.fill('\0');
+    if (p.size() >= path.size()) return false;
+    std::memcpy(path.data(), p.data(), p.size());
+    return true;
+  }
+  [[nodiscard]] std::string_view path_view() const noexcept { return {path.data()}; }
 };
 static_assert(std::is_trivially_copyable_v<Event> && sizeof(Event) % 8 == 0);
 

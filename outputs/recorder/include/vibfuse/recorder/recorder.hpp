@@ -83,6 +83,9 @@ class Recorder {
   void tick();
   /// Finishes every open file and capture.
   void close();
+  /// Announces every finished event capture on `bus` (EventKind::kCaptureWritten), for the MQTT
+  /// uplink; null (the default) announces nothing.
+  void announce_captures_on(outputs::EventBus* bus) { events_ = bus; }
   [[nodiscard]] const RecorderStats& stats() const { return stats_; }
 
  private:
@@ -94,6 +97,7 @@ class Recorder {
   bool start_event(Channel& c, std::int64_t trigger_index, std::int64_t position,
                    std::int64_t trigger_time_ns, TriggerReason why);
   void finish_event(Channel& c);
+  void announce_capture(const Channel& c, const std::string& path);
   void enforce_retention();
   void scan_existing();
 
@@ -109,6 +113,7 @@ class Recorder {
   };
   std::deque<Closed> closed_recordings_;  ///< oldest first
   std::deque<Closed> closed_events_;      ///< oldest first
+  outputs::EventBus* events_ = nullptr;
   std::int64_t realtime_offset_ns_ = 0;
   std::int64_t last_header_update_ns_ = 0;
 };
