@@ -1,6 +1,6 @@
 # MQTT uplink publisher (fleet): spool, libmosquitto network thread, payloads (docs/mqtt.md).
 # Built only when libmosquitto-dev (Debian) is installed; tools/install-deps.sh installs it.
-pkg_check_modules(MOSQUITTO IMPORTED_TARGET libmosquitto)
+pkg_check_modules(MOSQUITTO IMPORTED_TARGET GLOBAL libmosquitto)
 if(NOT MOSQUITTO_FOUND)
   message(STATUS "mqtt: libmosquitto not found, publisher not built")
   return()

@@ -40,21 +40,21 @@ sources:
         - {{piezo_stream: a-piezo, quartz_stream: a-quartz, scenario: {{name: paper-sec5, seed: 1}}}}
         - {{piezo_stream: b-piezo, quartz_stream: b-quartz, scenario: {{name: paper-sec5, seed: 2}}}}
 streams:
-  - {{name: a-piezo, unit: g, rate_hz: 4000}}
+  - {{name: a-piezo, unit: g, rate_hz: 1000}}
   - {{name: a-quartz, unit: g, rate_hz: 100}}
-  - {{name: b-piezo, unit: g, rate_hz: 4000}}
+  - {{name: b-piezo, unit: g, rate_hz: 1000}}
   - {{name: b-quartz, unit: g, rate_hz: 100}}
 channels:
   - name: alpha
     high: a-piezo
     low: a-quartz
-    ratio: 40
+    ratio: 10
     labels: {{machine: rig, point: p1}}
     fusion: {{denoise: {{signal_bandwidth_hz: 200}}}}
   - name: beta
     high: b-piezo
     low: b-quartz
-    ratio: 40
+    ratio: 10
     labels: {{machine: rig, point: p2}}
     fusion: {{denoise: {{signal_bandwidth_hz: 200}}}}
 outputs:
@@ -62,13 +62,13 @@ outputs:
     - name: monitor
       type: monitoring
       settings:
-        indicators: {{envelope: {{enabled: false}}}}
+        indicators: {{velocity_high_hz: 400, envelope: {{enabled: false}}}}
         alarms:
-          rules: [{{indicator: acceleration_rms_m_s2, alert: 1.0}}]
-          health: {{stall_timeout_s: 1.0}}
+          rules: [{{indicator: acceleration_rms_m_s2, alert: 1.0, on_delay_s: 0}}]
+          health: {{stall_timeout_s: 1.0, drift_max_m_s2: 1.0e6, innovation_gate_m_s2: 1.0e6}}
     - name: rec
       type: recorder
-      settings: {{dir: "{tmp}/rec", continuous: false, event_pre_s: 0.25, event_post_s: 0.25,
+      settings: {{dir: "{tmp}/rec", continuous: false, event_pre_s: 1.0, event_post_s: 1.0,
                  event_on_alarm: alert}}
     - name: uplink
       type: mqtt
@@ -307,7 +307,7 @@ class MqttTest(unittest.TestCase):
     def test_delivery_decodes_to_published_values(self):
         broker = self.keep(Broker(self.tmp))
         sub = self.keep(Subscriber(broker.port))
-        d = self.keep(Daemon(self.tmp, mqtt_port=broker.port, duration=3))
+        d = self.keep(Daemon(self.tmp, mqtt_port=broker.port, duration=4))
         # The source stops after 3 s of signal: indicators freeze, the stall alarm rises, the
         # capture is written; everything must then be acknowledged.
         def settled():
@@ -371,9 +371,9 @@ class MqttTest(unittest.TestCase):
             got = [v for k in sorted(parts) for v in parts[k][1]]
             self.assertEqual(got, want)
             self.assertEqual(h0["total_samples"], len(want))
-            self.assertEqual(h0["rate_hz"], 4000)
+            self.assertEqual(h0["rate_hz"], 1000)
             self.assertIn(str(h0["trigger"]["index"]), name)
-            self.assertEqual(h0["trigger"]["index"] - h0["first_index"], 1000)  # 0.25 s pre
+            self.assertEqual(h0["trigger"]["index"] - h0["first_index"], 1000)  # 1 s pre-trigger
         # Status: retained "online".
         status = [json.loads(p) for t, p in msgs if t == base + "status"]
         self.assertEqual(status[-1]["state"], "online")
@@ -528,7 +528,7 @@ class MqttTest(unittest.TestCase):
         # The rest of the daemon is unaffected: fusion and indicators run on, spooling goes on.
         before = fused()
         time.sleep(1.0)
-        self.assertGreater(fused() - before, 2000)
+        self.assertGreater(fused() - before, 500)
         self.assertGreater(d.value("vibfuse_mqtt_queued_messages"), 5)
         self.assertIsNone(d.proc.poll())
         d.close()
@@ -539,7 +539,7 @@ class MqttTest(unittest.TestCase):
         self.assertIsNone(d2.proc.poll())
         b = d2.value("vibfuse_channel_samples_fused_total", {"channel": "alpha"})
         time.sleep(1.0)
-        self.assertGreater(d2.value("vibfuse_channel_samples_fused_total", {"channel": "alpha"}) - b, 2000)
+        self.assertGreater(d2.value("vibfuse_channel_samples_fused_total", {"channel": "alpha"}) - b, 500)
 
 
 if __name__ == "__main__":

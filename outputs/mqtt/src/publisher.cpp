@@ -214,8 +214,8 @@ class MqttPublisher final : public outputs::Publisher {
         }
       }
     }
-    if (by_channel.empty() && !warned_no_indicators_) {
-      warned_no_indicators_ = true;
+    // The monitoring publisher registers its series at its own start: give it a few periods.
+    if (by_channel.empty() && ++periods_without_indicators_ == 10) {
       spdlog::warn("mqtt: no indicator series in the registry (is a monitoring publisher "
                    "configured?); indicator messages wait for them");
     }
@@ -399,7 +399,7 @@ class MqttPublisher final : public outputs::Publisher {
   std::uint64_t n_indicators_ = 0;
   std::uint64_t n_alarm_ = 0;
   std::uint64_t n_capture_ = 0;
-  bool warned_no_indicators_ = false;
+  int periods_without_indicators_ = 0;
   bool restarted_ = true;
 };
 
