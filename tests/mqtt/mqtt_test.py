@@ -9,6 +9,7 @@ killed on the way out.
 Usage: mqtt_test.py VIBFUSED [unittest args]   (ctest runs one test per invocation)
 """
 import json
+import pwd
 import os
 import re
 import shutil
@@ -146,6 +147,8 @@ class Broker:
         self.conf = os.path.join(tmp, "mosquitto.conf")
         os.makedirs(os.path.join(tmp, "mosq-db"), exist_ok=True)
         with open(self.conf, "w") as f:
+            # As root, mosquitto drops to user "mosquitto", which cannot read our 0700 temp dir.
+            f.write("user %s\n" % pwd.getpwuid(os.getuid()).pw_name)
             f.write("per_listener_settings false\n")
             f.write("listener %d 127.0.0.1\n%s\n" % (self.port, listener_extra))
             f.write(extra or "allow_anonymous true\n")
@@ -167,6 +170,8 @@ class Broker:
             except OSError:
                 return False
         if not wait_for(up, 10):
+            self.proc.kill()
+            self.proc.wait(5)
             raise RuntimeError("mosquitto did not listen on %d" % self.port)
 
     def stop(self):

@@ -95,6 +95,9 @@ bool Link::connect() {
   mosquitto_connect_v5_callback_set(mosq_, &LinkCallbacks::connect);
   mosquitto_disconnect_v5_callback_set(mosq_, &LinkCallbacks::disconnect);
   mosquitto_publish_v5_callback_set(mosq_, &LinkCallbacks::publish);
+  mosquitto_log_callback_set(mosq_, [](mosquitto*, void*, int level, const char* text) {
+    if (level & (MOSQ_LOG_ERR | MOSQ_LOG_WARNING)) spdlog::debug("mqtt: libmosquitto: {}", text);
+  });
   mosquitto_max_inflight_messages_set(mosq_, std::min<unsigned>(s_.inflight_messages, 65535));
   std::string problem;
   int rc = mosquitto_will_set_v5(mosq_, status_topic_.c_str(), static_cast<int>(strlen(kOffline)),
@@ -148,6 +151,7 @@ void Link::drop(const std::string& why) {
 }
 
 void Link::handle_connect(int rc) {
+  spdlog::debug("mqtt: CONNACK reason {}", rc);
   if (rc == 0) {
     session_up_ = true;
     backoff_s_ = s_.reconnect_min_s;
@@ -176,6 +180,7 @@ void Link::handle_connect(int rc) {
 }
 
 void Link::handle_disconnect(int rc) {
+  if (failed_) return;  // after a refused CONNACK: keep its reason, the clearer one
   failed_ = true;
   fail_reason_ = rc == 0 ? std::string("disconnected") : mosquitto_strerror(rc);
 }
