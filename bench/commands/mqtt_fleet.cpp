@@ -42,7 +42,8 @@ using Clock = std::chrono::steady_clock;
 
 double ticks_of(pid_t pid) {  // utime + stime of a process, s
   std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
-  std::string s((std::istreambuf_iterator<char>(f)), {});
+  std::string s;
+  std::getline(f, s);
   const auto p = s.rfind(')');
   if (p == std::string::npos) return 0;
   std::istringstream in(s.substr(p + 2));

@@ -89,7 +89,8 @@ TEST(MqttSpool, SurvivesSigkillOfTheWriterAndKeepsUnreleased) {
   EXPECT_EQ(r.payload, "payload-1001");
   ASSERT_TRUE(s.read(5000, r));
   EXPECT_EQ(r.payload, "payload-5000");
-  EXPECT_EQ(s.last_seq("x/2"), 4998U);  // 4998 % 3 == 2, the last one on that topic
+  EXPECT_EQ(s.last_seq("x/2"), 5000U);  // 5000 % 3 == 2
+  EXPECT_EQ(s.last_seq("x/0"), 4998U);  // the last one on that topic
   EXPECT_EQ(s.next_id(), 5001U);
 }
 

@@ -167,6 +167,8 @@ void Spool::load_segment(Segment& s) {
       }
     } else if (h.type == kMessage && h.id < next_id_) {
       s.last_id = std::max(s.last_id, h.id);  // acknowledged before the restart
+      auto& v = last_seq_[std::string(topic)];
+      v = std::max(v, h.seq);
     } else if (h.type == kMessage) {
       // Ids are contiguous; a hole (a segment lost) is filled with released entries.
       while (next_id_ < h.id) {
