@@ -1,4 +1,5 @@
-# vibfused on simulated sensors plus a Prometheus scraping it.
+# vibfused on simulated sensors plus a Prometheus scraping it, Grafana, and an MQTT broker for
+# the fleet uplink (docs/mqtt.md; the uplink publisher is commented out in docker/vibfused.yaml).
 #   docker compose -f docker/compose.yaml up --build
 # Prometheus UI: http://127.0.0.1:9090 ; vibfused web UI http://127.0.0.1:9787/ , metrics
 # http://127.0.0.1:9787/metrics , API /api/v1/ (docs/http.md); waveforms: tcp://127.0.0.1:7878
@@ -34,3 +35,11 @@ services:
       - ./grafana/dashboards:/var/lib/grafana/dashboards:ro
     ports:
       - "127.0.0.1:3000:3000"
+  # MQTT broker for the fleet uplink (docs/mqtt.md, docs/fleet.md): anonymous, for a local demo
+  # only. mosquitto_sub: docker compose exec mosquitto mosquitto_sub -t 'vibfuse/#' -v
+  mosquitto:
+    image: eclipse-mosquitto:2.0.18
+    volumes:
+      - ./mosquitto.conf:/mosquitto/config/mosquitto.conf:ro
+    ports:
+      - "127.0.0.1:1883:1883"

@@ -63,6 +63,12 @@ outputs:
       type: stream             # fused waveforms on TCP 7878 (vibfuse-tap); waveform/spectrum API and
       settings:                # live view on the HTTP server; compose publishes both on loopback
         listen: 0.0.0.0:7878
+    # Fleet uplink to compose's `mosquitto` service (docs/mqtt.md); off like in the example.
+    # Uncomment, rebuild, and watch with: docker compose exec mosquitto mosquitto_sub -t 'vibfuse/#' -v
+    # - name: uplink
+    #   type: mqtt
+    #   settings: {host: mosquitto, port: 1883, site: demo-mine, gateway: compose,
+    #              spool_dir: /var/lib/vibfuse/mqtt}
 
 # The one HTTP server (docs/http.md): web UI, /metrics, API, live view; inside the container.
 http:

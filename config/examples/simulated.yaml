@@ -63,6 +63,21 @@ outputs:
     - name: waveforms
       type: stream             # fused waveforms on TCP 127.0.0.1:7878 (vibfuse-tap), and the
       settings: {}             # waveform/spectrum API and live view on the HTTP server below
+    # Fleet uplink (docs/mqtt.md): indicators, alarm transitions and event captures to an MQTT
+    # broker, spooled on disk while the link is down. Off here so `make run` needs no broker;
+    # uncomment with a broker on 127.0.0.1:1883 (e.g. `docker compose -f docker/compose.yaml up
+    # mosquitto`, or Debian's mosquitto) and subscribe with `mosquitto_sub -t 'vibfuse/#' -v`.
+    # - name: uplink
+    #   type: mqtt
+    #   settings:
+    #     host: 127.0.0.1
+    #     port: 1883
+    #     site: demo-mine
+    #     gateway: gw1
+    #     period_s: 1
+    #     spool_dir: /tmp/vibfuse-mqtt-spool   # default /var/lib/vibfuse/mqtt (StateDirectory)
+    #     spool_max_bytes: 268435456
+    #     fsync: interval
 
 # The one HTTP server: the web UI at /, /metrics, the JSON API and the live WebSocket
 # (docs/http.md). Loopback only; a free exporter port (docs/metrics.md).

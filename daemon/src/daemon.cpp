@@ -476,8 +476,9 @@ void Daemon::build(std::vector<EngineChannel> previous) {
   for (const auto& pc : cfg_.outputs.publishers) {
     const auto* desc = registries_.find_publisher(pc.type);
     if (desc == nullptr) continue;  // load_config rejected it already
-    rings_.push_back(std::make_unique<FusedRing>(pc.queue_blocks));
-    sinks.push_back(rings_.back().get());
+    rings_.push_back(std::make_unique<FusedRing>(desc->takes_blocks ? pc.queue_blocks : 1));
+    // A publisher that uses no samples (the MQTT uplink) costs the fusion thread no copies.
+    if (desc->takes_blocks) sinks.push_back(rings_.back().get());
     // A type's routes go to its first instance: two publishers cannot answer one path.
     web::Mount* mount = nullptr;
     if (!desc->http_prefixes.empty() &&

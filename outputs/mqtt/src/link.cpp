@@ -226,6 +226,18 @@ void Link::publish_pending() {
     const int rc = mosquitto_publish_v5(mosq_, &mid, m->topic.c_str(),
                                         static_cast<int>(m->payload.size()), m->payload.data(), 1,
                                         false, nullptr);
+    if (rc == MOSQ_ERR_OVERSIZE_PACKET || rc == MOSQ_ERR_PAYLOAD_SIZE || rc == MOSQ_ERR_INVAL ||
+        rc == MOSQ_ERR_MALFORMED_UTF8) {
+      // This message can never go (e.g. beyond the broker's maximum packet size): resending it
+      // would block everything behind it, so it is released, counted and logged.
+      const std::uint64_t id = m->id;
+      spdlog::error("mqtt: message {} on {} ({} bytes) refused by the client library: {}", id,
+                    m->topic, m->payload.size(), mosquitto_strerror(rc));
+      pending_.erase(pending_.begin() + static_cast<std::ptrdiff_t>(published_upto_));
+      c_.rejected.fetch_add(1, std::memory_order_relaxed);
+      finish(id);
+      continue;
+    }
     if (rc != MOSQ_ERR_SUCCESS) {
       failed_ = true;
       fail_reason_ = std::string("publish failed: ") + mosquitto_strerror(rc);
@@ -253,7 +265,7 @@ void Link::run(const std::stop_token& st) {
       }
     }
     if (session_up_) publish_pending();
-    const int rc = mosquitto_loop(mosq_, 20, 1);
+    const int rc = mosquitto_loop(mosq_, 50, 1);  // wakes at once on socket traffic
     if (rc != MOSQ_ERR_SUCCESS && !failed_) {
       failed_ = true;
       fail_reason_ = rc == MOSQ_ERR_ERRNO ? std::strerror(errno) : mosquitto_strerror(rc);

@@ -125,7 +125,7 @@ class MqttPublisher final : public outputs::Publisher {
     auto last_tick = steady_ns();
     while (!ctx.stop.stop_requested()) {
       bool busy = false;
-      // Fused blocks are not ours to use: take them so the ring stays empty.
+      // No fused blocks come (takes_blocks = false); polling still tells the host we are set up.
       for (int i = 0; i < 512 && ctx.next && ctx.next() != nullptr; ++i) busy = true;
       busy = take_events() || busy;
       const auto now = steady_ns();
@@ -143,7 +143,8 @@ class MqttPublisher final : public outputs::Publisher {
         spool_->tick(now);
         export_metrics();
       }
-      if (!busy) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      // Idle: 20 ms naps (alarm and capture events wait at most that; indicators are periodic).
+      if (!busy) std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     link_->stop();
     while (take_done()) {
@@ -412,6 +413,7 @@ outputs::PublisherDescriptor mqtt_publisher_descriptor() {
       "fleet uplink: indicators, alarm transitions and event captures to an MQTT broker, with an "
       "on-disk store-and-forward spool (QoS 1)";
   d.settings_markdown = [] { return MqttSettings::schema().markdown(); };
+  d.takes_blocks = false;
   d.create = [](const config::RawNode& settings,
                 const config::Context& c) -> std::unique_ptr<outputs::Publisher> {
     auto s = MqttSettings::schema().parse(settings.node, c);

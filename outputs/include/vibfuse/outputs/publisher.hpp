@@ -96,6 +96,9 @@ struct PublisherDescriptor {
   /// Paths this type answers on the daemon's HTTP server (each with everything under it); the
   /// daemon mounts them for the first instance of the type. Empty = none.
   std::vector<std::string> http_prefixes;
+  /// False for a type that uses no fused samples (it reads the registry and the event bus): the
+  /// fusion thread then hands it no blocks, and its ctx.next always returns nullptr.
+  bool takes_blocks = true;
 };
 
 }  // namespace vibfuse::outputs
