@@ -10,11 +10,11 @@
 //  2. one gateway: a single publisher with `gateway_channels` channels (and a registry about as
 //     big as the daemon's for them); reports the process CPU it costs, % of one core.
 #ifdef VIBFUSE_BENCH_HAVE_MQTT
+#include <arpa/inet.h>
 #include <mosquitto.h>
+#include <netinet/in.h>
 #include <prometheus/gauge.h>
 #include <prometheus/registry.h>
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -210,8 +210,8 @@ int run(const std::vector<std::string>& args) {
     Counter counter(port);
     std::vector<std::unique_ptr<Gateway>> gw;
     for (int g = 0; g < gateways; ++g) {
-      gw.push_back(std::make_unique<Gateway>(g, channels, port, dir / ("spool" + std::to_string(g)),
-                                             false));
+      gw.push_back(
+          std::make_unique<Gateway>(g, channels, port, dir / ("spool" + std::to_string(g)), false));
     }
     for (auto& g : gw) g->start();
     std::this_thread::sleep_for(std::chrono::seconds(3));  // connect, first messages
@@ -253,11 +253,11 @@ int run(const std::vector<std::string>& args) {
         "  broker CPU %.1f %% of a core; the %d simulated gateways %.1f %% (bench process)\n",
         gateways, channels, captures, wall, msgs, bytes, bytes / gateways / 1000.0, 100 * bcpu,
         gateways, 100 * pcpu);
-    std::printf("{\"gateways\":%d,\"channels\":%d,\"messages_per_s\":%s,\"bytes_per_s\":%s,"
-                "\"broker_cpu_core\":%s}\n",
-                gateways, channels, vibfuse::bench::json_number(msgs).c_str(),
-                vibfuse::bench::json_number(bytes).c_str(),
-                vibfuse::bench::json_number(bcpu).c_str());
+    std::printf(
+        "{\"gateways\":%d,\"channels\":%d,\"messages_per_s\":%s,\"bytes_per_s\":%s,"
+        "\"broker_cpu_core\":%s}\n",
+        gateways, channels, vibfuse::bench::json_number(msgs).c_str(),
+        vibfuse::bench::json_number(bytes).c_str(), vibfuse::bench::json_number(bcpu).c_str());
   }
 
   // 2. One gateway with `big` channels: what the uplink costs inside the daemon.
@@ -272,9 +272,10 @@ int run(const std::vector<std::string>& args) {
     const double pcpu = (process_cpu_s() - pc0) / wall;
     g.thread.request_stop();
     g.thread.join();
-    std::printf("one gateway: %d channels, indicators every 1 s: uplink CPU %.2f %% of a core "
-                "(publisher thread + vf-mqtt-net, spool fsync every 1 s)\n",
-                big, 100 * pcpu);
+    std::printf(
+        "one gateway: %d channels, indicators every 1 s: uplink CPU %.2f %% of a core "
+        "(publisher thread + vf-mqtt-net, spool fsync every 1 s)\n",
+        big, 100 * pcpu);
     std::printf("{\"gateway_channels\":%d,\"uplink_cpu_core\":%s}\n", big,
                 vibfuse::bench::json_number(pcpu).c_str());
   }

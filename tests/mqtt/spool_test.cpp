@@ -199,7 +199,8 @@ TEST(MqttPayloads, CaptureChunksReassembleToTheSamples) {
 
 TEST(MqttPayloads, TopicLevelsCannotCarryWildcardsOrSeparators) {
   EXPECT_EQ(topic_level("a/b+c#d e"), "a_b_c_d_e");
-  EXPECT_EQ(channel_topic("vibfuse/s/g", "mill-de", "indicators"), "vibfuse/s/g/mill-de/indicators");
+  EXPECT_EQ(channel_topic("vibfuse/s/g", "mill-de", "indicators"),
+            "vibfuse/s/g/mill-de/indicators");
   EXPECT_EQ(indicator_unit("velocity_rms_mm_s"), "mm/s");
   EXPECT_EQ(indicator_unit("acceleration_rms_m_s2"), "m/s^2");
   EXPECT_EQ(utc_iso(1'700'000'000'123'000'000), "2023-11-14T22:13:20.123Z");

@@ -174,9 +174,9 @@ void Link::handle_connect(int rc) {
     backoff_s_ = 0.0;  // retry at once with the other protocol
   }
   failed_ = true;
-  fail_reason_ = std::string("broker refused the connection: ") +
-                 (protocol_ == 5 || old_broker ? mosquitto_reason_string(rc)
-                                               : mosquitto_connack_string(rc));
+  fail_reason_ =
+      std::string("broker refused the connection: ") +
+      (protocol_ == 5 || old_broker ? mosquitto_reason_string(rc) : mosquitto_connack_string(rc));
 }
 
 void Link::handle_disconnect(int rc) {
@@ -196,8 +196,8 @@ void Link::handle_publish(int mid, int reason) {
   } else {
     c_.acked.fetch_add(1, std::memory_order_relaxed);
   }
-  const auto p = std::find_if(pending_.begin(), pending_.end(),
-                              [id](const auto& m) { return m->id == id; });
+  const auto p =
+      std::find_if(pending_.begin(), pending_.end(), [id](const auto& m) { return m->id == id; });
   if (p != pending_.end()) {
     const auto idx = static_cast<std::size_t>(p - pending_.begin());
     pending_.erase(p);
@@ -223,9 +223,9 @@ void Link::publish_pending() {
       continue;
     }
     int mid = 0;
-    const int rc = mosquitto_publish_v5(mosq_, &mid, m->topic.c_str(),
-                                        static_cast<int>(m->payload.size()), m->payload.data(), 1,
-                                        false, nullptr);
+    const int rc =
+        mosquitto_publish_v5(mosq_, &mid, m->topic.c_str(), static_cast<int>(m->payload.size()),
+                             m->payload.data(), 1, false, nullptr);
     if (rc == MOSQ_ERR_OVERSIZE_PACKET || rc == MOSQ_ERR_PAYLOAD_SIZE || rc == MOSQ_ERR_INVAL ||
         rc == MOSQ_ERR_MALFORMED_UTF8) {
       // This message can never go (e.g. beyond the broker's maximum packet size): resending it
@@ -253,7 +253,8 @@ void Link::run(const std::stop_token& st) {
   while (!st.stop_requested()) {
     Outgoing* m = nullptr;
     while (in_.pop(m)) pending_.emplace_back(m);
-    while (!done_overflow_.empty() && done_.push(done_overflow_.front())) done_overflow_.pop_front();
+    while (!done_overflow_.empty() && done_.push(done_overflow_.front()))
+      done_overflow_.pop_front();
     if (mosq_ == nullptr) {
       if (steady_ns() < retry_at_ns_) {
         std::this_thread::sleep_for(std::chrono::milliseconds(20));

@@ -11,9 +11,15 @@ namespace vibfuse::mqtt {
 using nlohmann::json;
 
 namespace {
-json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-const char* level_name(int l) { return l >= 2 ? "danger" : l == 1 ? "alert" : "normal"; }
+json number(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
+std::string dump(const json& j) {
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+const char* level_name(int l) {
+  return l >= 2 ? "danger" : l == 1 ? "alert" : "normal";
+}
 }  // namespace
 
 std::string topic_level(std::string_view name) {

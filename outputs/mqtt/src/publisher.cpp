@@ -96,8 +96,8 @@ struct Metrics {
                     "Messages acknowledged by the broker (QoS 1 PUBACK) and released");
     rejected = counter("vibfuse_mqtt_rejected_messages_total",
                        "Messages the broker refused in its PUBACK (released, logged)");
-    reconnects = counter("vibfuse_mqtt_reconnects_total",
-                         "Broker sessions established after the first");
+    reconnects =
+        counter("vibfuse_mqtt_reconnects_total", "Broker sessions established after the first");
     connect_failures = counter("vibfuse_mqtt_connect_failures_total",
                                "Connection attempts that failed or were refused");
     disconnects = counter("vibfuse_mqtt_disconnects_total", "Established sessions lost");
@@ -217,8 +217,9 @@ class MqttPublisher final : public outputs::Publisher {
     }
     // The monitoring publisher registers its series at its own start: give it a few periods.
     if (by_channel.empty() && ++periods_without_indicators_ == 10) {
-      spdlog::warn("mqtt: no indicator series in the registry (is a monitoring publisher "
-                   "configured?); indicator messages wait for them");
+      spdlog::warn(
+          "mqtt: no indicator series in the registry (is a monitoring publisher "
+          "configured?); indicator messages wait for them");
     }
     for (const auto& info : channels_) {
       const auto it = by_channel.find(info.name);
@@ -267,10 +268,10 @@ class MqttPublisher final : public outputs::Publisher {
     std::vector<float> samples;
     bool ok = wav.has_value() && wav->format == 3 && wav->bits == 32 && wav->channels == 1;
     if (ok) {
-      const std::uint64_t avail = wav->file_bytes > wav->data_offset
-                                      ? std::min<std::uint64_t>(wav->data_bytes,
-                                                                wav->file_bytes - wav->data_offset)
-                                      : 0;
+      const std::uint64_t avail =
+          wav->file_bytes > wav->data_offset
+              ? std::min<std::uint64_t>(wav->data_bytes, wav->file_bytes - wav->data_offset)
+              : 0;
       samples.resize(avail / 4);
       std::ifstream f(path, std::ios::binary);
       f.seekg(static_cast<std::streamoff>(wav->data_offset));
@@ -294,9 +295,9 @@ class MqttPublisher final : public outputs::Publisher {
     c.trigger_index = e.trigger_index;
     c.trigger_time_ns = e.trigger_time_ns;
     c.first_time_ns =
-        e.trigger_time_ns - static_cast<std::int64_t>(
-                                static_cast<double>(e.trigger_index - e.sample_index) /
-                                std::max(1.0, static_cast<double>(wav->rate_hz)) * 1e9);
+        e.trigger_time_ns -
+        static_cast<std::int64_t>(static_cast<double>(e.trigger_index - e.sample_index) /
+                                  std::max(1.0, static_cast<double>(wav->rate_hz)) * 1e9);
     c.capture_id = topic_level(info.name) + "-" + std::to_string(e.trigger_index);
     const std::string topic = channel_topic(base_, info.name, "capture");
     const auto first = next_seq(topic);
@@ -369,11 +370,10 @@ class MqttPublisher final : public outputs::Publisher {
                                  n_capture_,
                                  capture_errors_,
                                  events_ ? events_->lost() : 0};
-    prometheus::Counter* c[] = {m.dropped_bytes, m.dropped_age,    m.dropped_error,
-                                m.sent,          m.acked,          m.rejected,
-                                m.reconnects,    m.connect_failures, m.disconnects,
-                                m.msg_indicators, m.msg_alarm,     m.msg_capture,
-                                m.capture_errors, m.bus_lost};
+    prometheus::Counter* c[] = {
+        m.dropped_bytes, m.dropped_age, m.dropped_error,    m.sent,        m.acked,
+        m.rejected,      m.reconnects,  m.connect_failures, m.disconnects, m.msg_indicators,
+        m.msg_alarm,     m.msg_capture, m.capture_errors,   m.bus_lost};
     constexpr std::size_t n = sizeof now / sizeof now[0];
     // A restarted instance starts its counts at 0 again; the families keep growing.
     if (m.last.size() != n || restarted_) {

@@ -89,8 +89,7 @@ const Schema<MqttSettings>& MqttSettings::schema() {
                        "counted.",
                 .min = 65536})
         .field("spool_max_age_s", &MqttSettings::spool_max_age_s,
-               {.doc = "messages older than this are dropped unsent and counted, s.",
-                .min = 1.0})
+               {.doc = "messages older than this are dropped unsent and counted, s.", .min = 1.0})
         .field("fsync", &MqttSettings::fsync,
                {.doc = "when the spool is flushed to the disk: always (every message), interval "
                        "(every fsync_interval_s), never (the kernel decides; kill -9 loses "
@@ -123,7 +122,8 @@ const Schema<MqttSettings>& MqttSettings::schema() {
           }
           if (v.spool_dir.empty()) c.child("spool_dir").error(map, "must not be empty");
           if (v.spool_max_bytes < 4ULL * v.max_message_bytes) {
-            c.child("spool_max_bytes").error(map, "must hold at least 4 messages of max_message_bytes");
+            c.child("spool_max_bytes")
+                .error(map, "must hold at least 4 messages of max_message_bytes");
           }
         });
     return sc;

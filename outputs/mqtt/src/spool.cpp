@@ -151,7 +151,8 @@ void Spool::load_segment(Segment& s) {
     }
     const std::string_view topic(buf.data() + kHeader, h.topic_len);
     if (h.type == kCheckpoint) {
-      const std::string_view body(buf.data() + kHeader + h.topic_len, h.bytes - kHeader - h.topic_len);
+      const std::string_view body(buf.data() + kHeader + h.topic_len,
+                                  h.bytes - kHeader - h.topic_len);
       std::size_t p = 0;
       while (p < body.size()) {
         const auto nl = body.find('\n', p);
@@ -159,8 +160,8 @@ void Spool::load_segment(Segment& s) {
         const auto tab = line.find('\t');
         if (tab != std::string_view::npos) {
           auto& v = last_seq_[std::string(line.substr(0, tab))];
-          v = std::max<std::uint64_t>(v, std::strtoull(std::string(line.substr(tab + 1)).c_str(),
-                                                       nullptr, 10));
+          v = std::max<std::uint64_t>(
+              v, std::strtoull(std::string(line.substr(tab + 1)).c_str(), nullptr, 10));
         }
         if (nl == std::string_view::npos) break;
         p = nl + 1;
@@ -220,8 +221,9 @@ bool Spool::write_record(Segment& s, std::uint8_t type, std::string_view topic, 
   const std::size_t total = kHeader + topic.size() + payload.size();
   if (total > kMaxRecord || topic.size() > 0xFFFF) return false;
   std::string buf(total, '\0');
-  Header h{kMagic, static_cast<std::uint32_t>(total), 0, type, 0,
-           static_cast<std::uint16_t>(topic.size()), id, seq, time_ns};
+  Header h{kMagic, static_cast<std::uint32_t>(total),        0,  type,
+           0,      static_cast<std::uint16_t>(topic.size()), id, seq,
+           time_ns};
   std::memcpy(buf.data(), &h, kHeader);
   std::memcpy(buf.data() + kHeader, topic.data(), topic.size());
   std::memcpy(buf.data() + kHeader + topic.size(), payload.data(), payload.size());

@@ -40,12 +40,12 @@ struct Event {
   std::int64_t sample_index = -1;
   std::uint32_t channel = 0;  ///< ChannelInfo::id (kAllChannels: every channel, kAcknowledge only)
   EventKind kind = EventKind::kManual;
-  std::uint8_t from = 0;          ///< kAlarm: previous level (0 normal, 1 alert, 2 danger)
-  std::uint8_t to = 0;            ///< kAlarm: new level
-  std::uint8_t health = 0;        ///< kAlarm: 1 when it is a sensor-health alarm
-  std::uint8_t reserved[7] = {};  ///< zero; keeps the layout explicit
-  std::array<char, 40> name{};    ///< kAlarm: alarm name (NUL-terminated, truncated)
-  std::int64_t trigger_index = -1;  ///< kCaptureWritten: sample index of the trigger
+  std::uint8_t from = 0;             ///< kAlarm: previous level (0 normal, 1 alert, 2 danger)
+  std::uint8_t to = 0;               ///< kAlarm: new level
+  std::uint8_t health = 0;           ///< kAlarm: 1 when it is a sensor-health alarm
+  std::uint8_t reserved[7] = {};     ///< zero; keeps the layout explicit
+  std::array<char, 40> name{};       ///< kAlarm: alarm name (NUL-terminated, truncated)
+  std::int64_t trigger_index = -1;   ///< kCaptureWritten: sample index of the trigger
   std::int64_t trigger_time_ns = 0;  ///< kCaptureWritten: trigger time, CLOCK_REALTIME ns
   /// kCaptureWritten: the file's path (NUL-terminated; empty when it did not fit: the uplink then
   /// counts the capture as not sent rather than open a truncated path).

@@ -30,7 +30,7 @@ struct Outgoing {
 /// Counters of the link: written by the network thread, read anywhere (relaxed atomics).
 struct LinkCounters {
   std::atomic<bool> connected{false};
-  std::atomic<int> protocol{0};  ///< 5 or 4 (3.1.1) while connected
+  std::atomic<int> protocol{0};             ///< 5 or 4 (3.1.1) while connected
   std::atomic<std::uint64_t> published{0};  ///< PUBLISH packets handed to libmosquitto
   std::atomic<std::uint64_t> acked{0};      ///< PUBACKs received
   std::atomic<std::uint64_t> rejected{0};   ///< PUBACKs with an error reason (released anyway)
@@ -86,15 +86,15 @@ class Link {
 
   // Network thread only.
   mosquitto* mosq_ = nullptr;
-  bool session_up_ = false;   // CONNACK accepted on mosq_
-  bool failed_ = false;       // a callback asked to drop the connection
+  bool session_up_ = false;  // CONNACK accepted on mosq_
+  bool failed_ = false;      // a callback asked to drop the connection
   std::string fail_reason_;
   int protocol_ = 5;
   double backoff_s_ = 0.0;
   std::int64_t retry_at_ns_ = 0;
   std::int64_t connect_deadline_ns_ = 0;
   std::deque<std::unique_ptr<Outgoing>> pending_;  // id order; not yet acknowledged
-  std::size_t published_upto_ = 0;                  // pending_[0..n) sent on this session
+  std::size_t published_upto_ = 0;                 // pending_[0..n) sent on this session
   std::unordered_map<int, std::uint64_t> mid_to_id_;
   std::deque<std::uint64_t> done_overflow_;
 };

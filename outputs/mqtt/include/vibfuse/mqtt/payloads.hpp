@@ -18,8 +18,7 @@ namespace vibfuse::mqtt {
 std::string topic_level(std::string_view name);
 
 /// <prefix>/<site>/<gateway>/<channel>/<kind>
-std::string channel_topic(const std::string& base, std::string_view channel,
-                          std::string_view kind);
+std::string channel_topic(const std::string& base, std::string_view channel, std::string_view kind);
 
 /// Unit of an indicator from its name's suffix (_m_s2 -> m/s^2, _mm_s -> mm/s, _um -> um,
 /// _hz -> Hz); empty when it has none.
@@ -53,8 +52,8 @@ std::string alarm_json(std::uint64_t seq, std::int64_t time_ns, const AlarmMessa
 struct CaptureMessage {
   std::string channel;
   std::map<std::string, std::string> labels;
-  std::string file;          ///< file name on the gateway
-  std::string reason;        ///< alarm, manual, threshold
+  std::string file;    ///< file name on the gateway
+  std::string reason;  ///< alarm, manual, threshold
   double rate_hz = 0.0;
   std::int64_t first_index = 0;
   std::int64_t first_time_ns = 0;  ///< CLOCK_REALTIME of the first sample

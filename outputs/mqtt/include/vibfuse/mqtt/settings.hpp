@@ -33,7 +33,7 @@ struct MqttSettings {
   double connect_timeout_s = 10.0;
   std::string topic_prefix = "vibfuse";
   std::string site = "site";
-  std::string gateway;  ///< empty = the host name
+  std::string gateway;    ///< empty = the host name
   double period_s = 1.0;  ///< indicator messages, one per channel every period
   bool indicators = true;
   bool alarms = true;

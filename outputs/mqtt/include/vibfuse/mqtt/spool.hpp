@@ -35,12 +35,12 @@ struct SpoolStats {
   std::uint64_t queued_messages = 0;  ///< unreleased
   std::uint64_t queued_bytes = 0;     ///< unreleased, record bytes on disk
   std::uint64_t appended = 0;
-  std::uint64_t released = 0;         ///< acknowledged
-  std::uint64_t dropped_bytes = 0;    ///< messages dropped by max_bytes
-  std::uint64_t dropped_age = 0;      ///< messages dropped by max_age_s
-  std::uint64_t write_errors = 0;     ///< failed appends (the message is lost, counted)
-  std::uint64_t torn_records = 0;     ///< bad records cut off at load
-  std::uint64_t loaded = 0;           ///< unreleased messages found at open (sent again)
+  std::uint64_t released = 0;       ///< acknowledged
+  std::uint64_t dropped_bytes = 0;  ///< messages dropped by max_bytes
+  std::uint64_t dropped_age = 0;    ///< messages dropped by max_age_s
+  std::uint64_t write_errors = 0;   ///< failed appends (the message is lost, counted)
+  std::uint64_t torn_records = 0;   ///< bad records cut off at load
+  std::uint64_t loaded = 0;         ///< unreleased messages found at open (sent again)
 };
 
 /// One message read back from the spool. Plain data.
