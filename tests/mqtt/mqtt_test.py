@@ -26,6 +26,15 @@ import urllib.request
 
 import paho.mqtt.client as mqtt
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
+from vibfused_test import free_port, http_get, wait_for  # noqa: E402
+from vibfused_test import metric as first_sample  # noqa: E402
+
+
+def metric(text, name, labels=None):
+    """First sample of `name` with `labels`; None also when the scrape failed (text None)."""
+    return first_sample(text or "", name, labels)
+
 VIBFUSED = None
 MOSQUITTO = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
 
@@ -91,30 +100,6 @@ logging: {{level: info, journal: "off"}}
 """
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(pred, timeout, step=0.1):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(step)
-    return None
-
-
-def http_get(url, timeout=2.0):
-    try:
-        with urllib.request.urlopen(url, timeout=timeout) as r:
-            return r.read().decode()
-    except Exception:
-        return None
-
-
 def samples(text, name):
     """Every sample of `name`: list of (labels dict, value)."""
     out = []
@@ -127,13 +112,6 @@ def samples(text, name):
         labels = dict(re.findall(r'([a-zA-Z_][a-zA-Z0-9_]*)="([^"]*)"', m.group(2) or ""))
         out.append((labels, float(m.group(3))))
     return out
-
-
-def metric(text, name, labels=None):
-    for got, v in samples(text, name):
-        if all(got.get(k) == val for k, val in (labels or {}).items()):
-            return v
-    return None
 
 
 class Broker:
@@ -296,6 +274,15 @@ class MqttTest(unittest.TestCase):
         self.children.append(c)
         return c
 
+    def running(self, acked=10, **daemon_kw):
+        """Broker, subscriber and a daemon that has had `acked` messages acknowledged."""
+        broker = self.keep(Broker(self.tmp))
+        sub = self.keep(Subscriber(broker.port))
+        d = self.keep(Daemon(self.tmp, mqtt_port=broker.port, **daemon_kw))
+        ok = lambda: (d.value("vibfuse_mqtt_acknowledged_messages_total") or 0) > acked
+        self.assertTrue(wait_for(ok, 15), d.logs())
+        return broker, sub, d
+
     def assert_no_gap_in_order(self, seqs_by_topic):
         """Per topic: sequence numbers 1..max all present; first arrivals strictly increasing
         (duplicates after a reconnect are allowed and dropped by their number)."""
@@ -386,11 +373,7 @@ class MqttTest(unittest.TestCase):
         self.assertEqual(metric(text, "vibfuse_mqtt_connected"), 1)
 
     def test_broker_outage_no_gap_in_order(self):
-        broker = self.keep(Broker(self.tmp))
-        sub = self.keep(Subscriber(broker.port))
-        d = self.keep(Daemon(self.tmp, mqtt_port=broker.port, period=0.1))
-        self.assertTrue(wait_for(lambda: (d.value("vibfuse_mqtt_acknowledged_messages_total") or 0) > 20, 15),
-                        d.logs())
+        broker, sub, d = self.running(acked=20, period=0.1)
         # The outage is 6 s rather than the issue's 30 s: with reconnect_max_s 2 the daemon
         # goes through the same states (failed attempts at the backoff ceiling, spool growing).
         broker.stop()
@@ -416,11 +399,7 @@ class MqttTest(unittest.TestCase):
         self.assertGreaterEqual(got, sent)  # every spooled indicator message arrived
 
     def test_kill_9_while_broker_down_then_all_delivered(self):
-        broker = self.keep(Broker(self.tmp))
-        sub = self.keep(Subscriber(broker.port))
-        d = self.keep(Daemon(self.tmp, mqtt_port=broker.port, period=0.1))
-        self.assertTrue(wait_for(lambda: (d.value("vibfuse_mqtt_acknowledged_messages_total") or 0) > 10, 15),
-                        d.logs())
+        broker, sub, d = self.running(acked=10, period=0.1)
         broker.stop()
         self.assertTrue(wait_for(lambda: (d.value("vibfuse_mqtt_queued_messages") or 0) > 40, 15))
         spooled = metric(d.metrics(), "vibfuse_mqtt_messages_total", {"kind": "indicators"})
@@ -438,11 +417,7 @@ class MqttTest(unittest.TestCase):
         self.assertGreater(sum(got.values()), spooled)
 
     def test_spool_limit_drops_oldest_keeps_newest(self):
-        broker = self.keep(Broker(self.tmp))
-        sub = self.keep(Subscriber(broker.port))
-        d = self.keep(Daemon(self.tmp, mqtt_port=broker.port, period=0.1, spool_bytes=65536))
-        self.assertTrue(wait_for(lambda: (d.value("vibfuse_mqtt_acknowledged_messages_total") or 0) > 10, 15),
-                        d.logs())
+        broker, sub, d = self.running(acked=10, period=0.1, spool_bytes=65536)
         broker.stop()
         full = lambda: (d.value("vibfuse_mqtt_dropped_messages_total", {"reason": "spool_full"}) or 0) > 20
         self.assertTrue(wait_for(full, 40), d.logs())
