@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 
 #include "vibfuse/mqtt/payloads.hpp"
@@ -61,6 +62,12 @@ TEST(MqttSpool, AppendReadReleaseInOrder) {
   EXPECT_EQ(*s.next_unreleased(a), c);
   EXPECT_EQ(s.last_seq("t/a"), 2U);
   EXPECT_EQ(s.stats().queued_messages, 1U);
+}
+
+TEST(MqttSpool, SecondWriterOnTheSameDirectoryIsRefused) {
+  TempDir d;
+  Spool first(d.path.string(), never_sync());
+  EXPECT_THROW(Spool(d.path.string(), never_sync()), std::runtime_error);
 }
 
 TEST(MqttSpool, SurvivesSigkillOfTheWriterAndKeepsUnreleased) {

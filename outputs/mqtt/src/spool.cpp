@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <spdlog/spdlog.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -82,6 +83,13 @@ Spool::Spool(std::string dir, SpoolLimits limits)
   mark_fd_ = ::open(mark.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
   if (mark_fd_ < 0) {
     throw std::runtime_error("mqtt spool: cannot open " + mark + ": " + std::strerror(errno));
+  }
+  // One writer per spool: a second publisher (or daemon) on the same directory would interleave
+  // records. The lock goes with the descriptor, also on kill -9.
+  if (::flock(mark_fd_, LOCK_EX | LOCK_NB) != 0) {
+    ::close(mark_fd_);
+    mark_fd_ = -1;
+    throw std::runtime_error("mqtt spool: " + dir_ + " is in use by another mqtt publisher");
   }
   load();
   if (!open_segment()) throw std::runtime_error("mqtt spool: cannot create a segment in " + dir_);
