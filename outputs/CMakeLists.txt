@@ -1,5 +1,5 @@
 # Outputs: each publisher area is its own library under outputs/<area>/ (metrics, indicators,
-# alarms, waveform streaming, recorder). The shared interface is header-only.
+# alarms, waveform streaming, recorder, MQTT uplink). The shared interface is header-only.
 vibfuse_add_library(outputs PUBLIC_DEPS vibfuse::config prometheus-cpp::core)
 target_include_directories(vibfuse_outputs INTERFACE
   ${CMAKE_SOURCE_DIR}/acquisition/include)

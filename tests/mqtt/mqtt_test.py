@@ -380,6 +380,7 @@ class MqttTest(unittest.TestCase):
         self.assertTrue(wait_for(lambda: d.value("vibfuse_mqtt_connected") == 0, 10))
         time.sleep(6)
         t = d.metrics()
+        acked_during = metric(t, "vibfuse_mqtt_acknowledged_messages_total")
         self.assertGreater(metric(t, "vibfuse_mqtt_queued_messages"), 50)
         self.assertGreater(metric(t, "vibfuse_mqtt_queued_bytes"), 10000)
         self.assertGreaterEqual(metric(t, "vibfuse_mqtt_connect_failures_total"), 2)
@@ -389,6 +390,10 @@ class MqttTest(unittest.TestCase):
         self.assertTrue(wait_for(lambda: d.value("vibfuse_mqtt_queued_messages") == 0, 20), d.logs())
         t = d.metrics()
         self.assertEqual(metric(t, "vibfuse_mqtt_reconnects_total"), 1)
+        # The backlog was sent and acknowledged after the reconnect.
+        self.assertGreater(metric(t, "vibfuse_mqtt_acknowledged_messages_total"), acked_during + 50)
+        self.assertGreaterEqual(metric(t, "vibfuse_mqtt_sent_messages_total"),
+                                metric(t, "vibfuse_mqtt_acknowledged_messages_total"))
         self.assertEqual(metric(t, "vibfuse_mqtt_queued_bytes"), 0)
         self.assertEqual(sum(v for _, v in samples(t, "vibfuse_mqtt_dropped_messages_total")), 0)
         sent = metric(t, "vibfuse_mqtt_messages_total", {"kind": "indicators"})
