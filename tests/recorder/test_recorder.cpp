@@ -374,6 +374,38 @@ TEST_F(RecorderTest, AlarmEventIsCapturedAroundItsSampleIndexWhenItArrivesLate) 
   }
 }
 
+TEST_F(RecorderTest, FinishedCaptureIsAnnouncedOnTheBusWithItsPathAndIndices) {
+  auto s = settings();  // 0.2 s pre, 0.3 s post at 1 kHz
+  s.continuous = false;
+  outputs::EventBus bus;
+  outputs::EventBus::Reader reader(bus);
+  {
+    Recorder r(s, chans_, nullptr);
+    r.announce_captures_on(&bus);
+    for (int k = 0; k < 10; ++k) r.consume(block(0, k * 100, 100));
+    r.on_event(alarm_event(0, 700, 0, 2));
+    for (int k = 10; k < 11; ++k) r.consume(block(0, k * 100, 100));  // capture [500, 1000)
+    r.close();
+  }
+  std::vector<outputs::Event> got;
+  outputs::Event e;
+  while (reader.next(e)) got.push_back(e);
+  ASSERT_EQ(got.size(), 1U);
+  EXPECT_EQ(got[0].kind, outputs::EventKind::kCaptureWritten);
+  EXPECT_EQ(got[0].channel, 0U);
+  EXPECT_EQ(got[0].sample_index, 500);  // the file's first sample
+  EXPECT_EQ(got[0].trigger_index, 700);
+  EXPECT_EQ(got[0].name_view(), "alarm");
+  const auto ev = events();
+  ASSERT_EQ(ev.size(), 1U);
+  EXPECT_EQ(got[0].path_view(), ev[0].string());
+  EXPECT_EQ(soxi_samples(ev[0]), 500);  // complete when announced
+  // The recorder's own reader ignores announcements: no trigger counted for them.
+  Recorder r2(s, chans_, nullptr);
+  r2.on_event(got[0]);
+  EXPECT_EQ(r2.stats().triggers_ignored + r2.stats().triggers_accepted, 0U);
+}
+
 TEST_F(RecorderTest, AlarmEventAheadOfTheRecorderWaitsForItsSample) {
   auto s = settings();
   s.continuous = false;
