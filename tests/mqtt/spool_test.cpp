@@ -1,6 +1,7 @@
-// The MQTT uplink's spool and payloads without a broker: append/read/release, reload after the
+// The MQTT uplink's spool, payloads and settings without a broker: append/read/release, reload
 // process is gone (a child killed with SIGKILL), a torn tail, limits by bytes and by age, sequence
 // numbers kept across segment deletion, and capture chunking that reassembles to the samples.
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -14,6 +15,7 @@
 #include <string>
 
 #include "vibfuse/mqtt/payloads.hpp"
+#include "vibfuse/mqtt/settings.hpp"
 #include "vibfuse/mqtt/spool.hpp"
 
 namespace fs = std::filesystem;
@@ -211,4 +213,35 @@ TEST(MqttPayloads, TopicLevelsCannotCarryWildcardsOrSeparators) {
   EXPECT_EQ(indicator_unit("velocity_rms_mm_s"), "mm/s");
   EXPECT_EQ(indicator_unit("acceleration_rms_m_s2"), "m/s^2");
   EXPECT_EQ(utc_iso(1'700'000'000'123'000'000), "2023-11-14T22:13:20.123Z");
+}
+
+TEST(MqttSettingsSchema, RejectsUnknownKeysAndBadTopicsWithKeyPaths) {
+  vibfuse::config::Diagnostics d("test.yaml");
+  const vibfuse::config::Context c{d, "outputs.publishers[2].settings"};
+  EXPECT_FALSE(MqttSettings::schema().parse(YAML::Load("spool_dri: /tmp/x\n"), c));
+  EXPECT_THAT(d.to_string(),
+              testing::HasSubstr("outputs.publishers[2].settings.spool_dri: unknown key (did you "
+                                 "mean 'spool_dir'?)"));
+  vibfuse::config::Diagnostics d2("test.yaml");
+  const vibfuse::config::Context c2{d2, "s"};
+  EXPECT_FALSE(MqttSettings::schema().parse(
+      YAML::Load("site: a/b\ngateway: 'g#'\nusername: u\nmax_message_bytes: 1000000\n"
+                 "spool_max_bytes: 65536\nfsync: sometimes\n"),
+      c2));
+  const auto text = d2.to_string();
+  EXPECT_THAT(text, testing::HasSubstr("s.fsync: 'sometimes' is not one of"));
+  vibfuse::config::Diagnostics d3("test.yaml");
+  const vibfuse::config::Context c3{d3, "s"};
+  EXPECT_FALSE(MqttSettings::schema().parse(
+      YAML::Load("site: a/b\ngateway: 'g#'\nusername: u\nmax_message_bytes: 1000000\n"
+                 "spool_max_bytes: 65536\n"),
+      c3));
+  const auto t3 = d3.to_string();
+  EXPECT_THAT(t3, testing::HasSubstr("s.site: must be one topic level"));
+  EXPECT_THAT(t3, testing::HasSubstr("s.gateway: must be one topic level"));
+  EXPECT_THAT(t3, testing::HasSubstr("username and password_file go together"));
+  EXPECT_THAT(t3, testing::HasSubstr("s.spool_max_bytes: must hold at least 4 messages"));
+  vibfuse::config::Diagnostics ok("ok.yaml");
+  EXPECT_TRUE(MqttSettings::schema().parse(YAML::Load("host: broker\nsite: north\n"),
+                                           vibfuse::config::Context{ok, "s"}));
 }
