@@ -1,6 +1,7 @@
 // The MQTT uplink's spool, payloads and settings without a broker: append/read/release, reload
-// process is gone (a child killed with SIGKILL), a torn tail, limits by bytes and by age, sequence
-// numbers kept across segment deletion, and capture chunking that reassembles to the samples.
+// after the writer is gone (a child killed with SIGKILL), a torn tail, limits by bytes and by
+// age, sequence numbers kept across segment deletion, capture chunks that reassemble to the
+// samples, one writer per directory, and settings errors with key paths.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>
