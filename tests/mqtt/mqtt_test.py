@@ -6,6 +6,9 @@ sequence gap, kill -9 of the daemon while the broker is down, the spool limit, T
 here with openssl, and a wrong password / unknown host. Every wait is bounded; every child is
 killed on the way out.
 
+One file for the six cases (over 400 lines) because they share the broker, subscriber and
+daemon helpers, as tests/integration/vibfused_test.py does.
+
 Usage: mqtt_test.py VIBFUSED [unittest args]   (ctest runs one test per invocation)
 """
 import json

@@ -1,3 +1,5 @@
+// The spool (spool.hpp). A little over 400 lines: load, append, read, release and the limits all
+// work on the one index and segment list, and read best together.
 #include "vibfuse/mqtt/spool.hpp"
 
 #include <fcntl.h>
