@@ -177,7 +177,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
     const auto& pc = next.outputs.publishers[i];
     const auto* desc = registries_.find_publisher(pc.type);
     if (desc == nullptr) throw std::logic_error("unknown publisher type '" + pc.type + "'");
-    rings[i] = std::make_unique<FusedRing>(pc.queue_blocks);
+    rings[i] = std::make_unique<FusedRing>(desc->takes_blocks ? pc.queue_blocks : 1);
     // A type's routes go to its first instance: two publishers cannot answer one path.
     if (!desc->http_prefixes.empty() &&
         std::find(mounted_types.begin(), mounted_types.end(), pc.type) == mounted_types.end()) {
@@ -337,8 +337,10 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
 
   // --- Commit: what is not carried over goes (stopped already), the new pipeline runs. --------
   std::vector<FusedRing*> sinks;
-  for (auto& r : rings) {
-    if (r) sinks.push_back(r.get());
+  for (std::size_t i = 0; i < rings.size(); ++i) {
+    // A publisher that uses no samples (the MQTT uplink) costs the fusion thread no copies.
+    const auto* desc = registries_.find_publisher(next.outputs.publishers[i].type);
+    if (rings[i] && desc != nullptr && desc->takes_blocks) sinks.push_back(rings[i].get());
   }
   std::vector<std::unique_ptr<PublisherHost>> publishers;
   std::vector<std::unique_ptr<FusedRing>> kept_rings;
