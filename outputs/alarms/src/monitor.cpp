@@ -55,6 +55,7 @@ ChannelMonitor::ChannelMonitor(const indicators::IndicatorSettings& ind,
     rules_.emplace_back(r.levels());
     alarm_names_.push_back(r.indicator);
   }
+  setup_learned(ind, rules);
   running_indicator_ = find_indicator(engine_.names(), cfg_.running.indicator);
   if (cfg_.running.min_speed_hz && !ind.shaft_speed_hz) {
     throw std::invalid_argument(
@@ -152,16 +153,22 @@ void ChannelMonitor::evaluate(double t_s, std::span<const double> values) {
   running_ = running_by_indicator_ && running_by_speed_;
   suppressed_ = std::any_of(health_.begin(), health_.end(),
                             [](const AlarmStateMachine& m) { return m.state() != Level::normal; });
+  if (state_) update_state(t_s, values);
   for (std::size_t i = 0; i < rules_.size(); ++i) {
     const Level before = rules_[i].state();
-    const bool changed = (!running_ || suppressed_)
-                             ? rules_[i].inhibit()
-                             : rules_[i].update(t_s, values[rule_indicator_[i]]);
+    const bool inhibited = !running_ || suppressed_ || !has_levels_[i];
+    if (!inhibited && holding(i, t_s)) {
+      rules_[i].restart_timers();  // the state is changing: its windows prove nothing
+      continue;
+    }
+    const bool changed =
+        inhibited ? rules_[i].inhibit() : rules_[i].update(t_s, values[rule_indicator_[i]]);
     if (changed) {
       record(kHealthCount + i, before, rules_[i].state(),
-             (!running_ || suppressed_) ? kNaN : values[rule_indicator_[i]], t_s);
+             inhibited ? kNaN : values[rule_indicator_[i]], t_s);
     }
   }
+  if (state_) learn(t_s, values);
   // Baselines learn only what a healthy running machine looks like.
   if (running_ && !suppressed_) {
     const double dt = baseline_started_ ? std::max(0.0, t_s - baseline_t_s_) : 0.0;

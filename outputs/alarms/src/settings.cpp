@@ -56,12 +56,21 @@ const Schema<RuleSettings>& RuleSettings::schema() {
         .field("on_delay_s", &RuleSettings::on_delay_s, {.doc = "On-delay, s.", .min = 0.0})
         .field("off_delay_s", &RuleSettings::off_delay_s, {.doc = "Off-delay, s.", .min = 0.0})
         .field("latch", &RuleSettings::latch, {.doc = "Stay raised until acknowledged."})
+        .field("learned", &RuleSettings::learned,
+               {.doc = "Levels from the baseline learnt in each operating state."})
         .check([](const RuleSettings& v, const YAML::Node& n, const Context& c) {
-          if (!v.alert && !v.iso_10816_3) c.error(n, "needs alert (or iso_10816_3)");
+          if (!v.alert && !v.iso_10816_3 && !v.learned)
+            c.error(n, "needs alert (or iso_10816_3, or learned)");
+          if (v.learned && v.learned->method == "iso_20816" &&
+              !zone_boundaries(*v.learned, v.indicator))
+            c.error(n,
+                    "learned.method iso_20816 needs zone_bc and zone_cd (or iso_group for "
+                    "velocity_rms_mm_s)");
           if (v.iso_10816_3 && v.indicator != "velocity_rms_mm_s")
             c.error(n, "iso_10816_3 thresholds apply to velocity_rms_mm_s only");
           const auto l = v.levels();
-          if (l.danger && *l.danger <= l.alert) c.error(n, "danger must be above alert");
+          if (v.has_fixed() && l.danger && *l.danger <= l.alert)
+            c.error(n, "danger must be above alert");
         });
     return r;
   }();
@@ -111,7 +120,17 @@ const Schema<AlarmsSettings>& AlarmsSettings::schema() {
         .field("running", &AlarmsSettings::running, {.doc = "Running condition."})
         .field("health", &AlarmsSettings::health, {.doc = "Sensor-health checks."})
         .field("baseline_time_constant_s", &AlarmsSettings::baseline_time_constant_s,
-               {.doc = "Baseline exponential-mean time constant, s.", .positive = true});
+               {.doc = "Baseline exponential-mean time constant, s.", .positive = true})
+        .field("states", &AlarmsSettings::states,
+               {.doc = "Operating states (speed and process-value ranges, minimum dwell)."})
+        .field("baselines", &AlarmsSettings::baselines,
+               {.doc = "Learning period and persistence of learned baselines."})
+        .check([](const AlarmsSettings& v, const YAML::Node& n, const Context& c) {
+          for (const auto& r : v.rules) {
+            if (r.learned && !v.states)
+              c.error(n, "rule '" + r.indicator + "' has learned levels but alarms.states is missing");
+          }
+        });
     return a;
   }();
   return s;

@@ -7,8 +7,11 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "vibfuse/alarms/baseline.hpp"
+#include "vibfuse/alarms/operating_state.hpp"
 #include "vibfuse/alarms/settings.hpp"
 #include "vibfuse/alarms/state_machine.hpp"
 #include "vibfuse/indicators/engine.hpp"
@@ -77,9 +80,47 @@ class ChannelMonitor {
   [[nodiscard]] bool is_health(std::size_t i) const { return i < kHealthCount; }
   /// Thresholds of alarm i (indicator's unit); nullptr for a sensor-health alarm, whose level is
   /// a 0/1 condition rather than an indicator value.
+  /// nullptr too for a learned rule that has no levels yet (its state is still learning).
   [[nodiscard]] const AlarmLevels* levels(std::size_t i) const {
-    return is_health(i) || i >= alarm_count() ? nullptr : &rules_[i - kHealthCount].levels();
+    return is_health(i) || i >= alarm_count() || !has_levels_[i - kHealthCount]
+               ? nullptr
+               : &rules_[i - kHealthCount].levels();
   }
+
+  // --- Operating states and learned baselines (docs/alarms.md) ---
+  /// Replaces where the speed is read (default: the engine's speed_search). Set before the
+  /// first block; called on the owner thread once per indicator window.
+  void set_speed_source(SpeedSource s) { speed_ = std::move(s); }
+  /// Replaces where the process value is read (default: states.process_indicator, or NaN).
+  void set_process_source(ProcessSource s) { process_ = std::move(s); }
+  /// The operating-state machine; nullptr without alarms.states.
+  [[nodiscard]] const OperatingStateMachine* states() const {
+    return state_ ? &*state_ : nullptr;
+  }
+  /// Name of the current operating state ("unknown" without states).
+  [[nodiscard]] const std::string& state_name() const;
+  /// True once after each state change, thresholds change or baseline completion (then
+  /// cleared): the publisher refreshes its gauges and saves.
+  [[nodiscard]] bool take_state_changed() { return std::exchange(state_changed_, false); }
+  [[nodiscard]] bool take_levels_changed() { return std::exchange(levels_changed_, false); }
+  /// Rules with learned levels: their count, alarm index, indicator and learner of state s.
+  [[nodiscard]] std::size_t learned_count() const { return learned_.size(); }
+  [[nodiscard]] std::size_t learned_alarm(std::size_t li) const {
+    return kHealthCount + learned_[li].rule;
+  }
+  [[nodiscard]] const std::string& learned_indicator(std::size_t li) const {
+    return engine_.names()[rule_indicator_[learned_[li].rule]];
+  }
+  [[nodiscard]] const BaselineLearner& learner(std::size_t li, std::size_t state) const {
+    return learned_[li].per_state[state];
+  }
+  /// Every learner's state, for persistence.
+  [[nodiscard]] std::vector<BaselineRecord> baseline_records() const;
+  /// Takes over stored learners (matched by indicator and state name; a record whose state's
+  /// ranges changed is refused). Returns how many were taken.
+  std::size_t restore_baselines(const std::vector<BaselineRecord>& records);
+  /// Forgets every learned baseline: learned rules fall back to their fixed levels (or wait).
+  void relearn();
 
   [[nodiscard]] bool running() const { return running_; }
   /// A sensor fault is active: vibration alarms are held at normal.
@@ -91,6 +132,23 @@ class ChannelMonitor {
 
  private:
   void record(std::size_t alarm, Level from, Level to, double value, double t);
+  /// Thresholds of every learned rule for the current state.
+  void apply_state_levels();
+  void learn(double t_s, std::span<const double> values);
+  void setup_learned(const indicators::IndicatorSettings& ind,
+                     const std::vector<RuleSettings>& rules);
+  void update_state(double t_s, std::span<const double> values);
+  /// A learned rule while the state is changing or settling: neither judged nor inhibited.
+  [[nodiscard]] bool holding(std::size_t rule, double t_s) const;
+
+  struct Learned {
+    std::size_t rule = 0;  // index into rules_
+    LearnedSettings cfg;
+    std::optional<ZoneBoundaries> zones;
+    AlarmLevels fixed;  // configured levels (timing and hysteresis always from here)
+    bool has_fixed = false;
+    std::vector<BaselineLearner> per_state;
+  };
   void health(std::size_t which, double t, bool fault);
 
   indicators::ChannelEngine engine_;
@@ -100,6 +158,17 @@ class ChannelMonitor {
   std::vector<AlarmStateMachine> health_;
   std::vector<AlarmStateMachine> rules_;
   std::vector<std::size_t> rule_indicator_;  // index into the engine's values
+  std::vector<bool> has_levels_;             // per rule: thresholds in effect (else waiting)
+  std::vector<std::size_t> rule_learned_;    // per rule: index into learned_ or npos
+  std::optional<OperatingStateMachine> state_;
+  std::optional<std::size_t> process_indicator_;
+  SpeedSource speed_;
+  ProcessSource process_;
+  std::vector<Learned> learned_;
+  bool state_changed_ = false;
+  bool levels_changed_ = false;
+  double learn_t_s_ = 0.0;
+  bool learn_started_ = false;
   std::size_t running_indicator_ = 0;
   bool running_ = false;
   bool running_by_indicator_ = false;

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "vibfuse/alarms/baseline.hpp"
+#include "vibfuse/alarms/operating_state.hpp"
 #include "vibfuse/alarms/state_machine.hpp"
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/indicators/settings.hpp"
@@ -36,9 +38,14 @@ struct RuleSettings {
   double on_delay_s = 5.0;
   double off_delay_s = 10.0;
   bool latch = false;
+  /// Levels learnt per operating state (alarms.states); the fixed ones above, if any, apply
+  /// until a state's baseline is learnt (without them the rule waits).
+  std::optional<LearnedSettings> learned;
   static const config::Schema<RuleSettings>& schema();
   /// The thresholds in effect (explicit values win over the ISO ones).
   [[nodiscard]] AlarmLevels levels() const;
+  /// Whether fixed thresholds are configured (alert or iso_10816_3).
+  [[nodiscard]] bool has_fixed() const { return alert.has_value() || iso_10816_3.has_value(); }
 };
 
 /// When is the machine running: an indicator above a threshold (with 20 % hysteresis).
@@ -70,6 +77,9 @@ struct AlarmsSettings {
   HealthSettings health;
   /// Time constant of the per-indicator baseline (exponential mean learnt while running), s.
   double baseline_time_constant_s = 3600.0;
+  /// Operating states of the machine; rules with `learned` learn one baseline per state.
+  std::optional<StatesSettings> states;
+  BaselineSettings baselines;
   static const config::Schema<AlarmsSettings>& schema();
 };
 

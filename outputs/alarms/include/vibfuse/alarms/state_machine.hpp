@@ -40,6 +40,9 @@ class AlarmStateMachine {
   /// Forgets pending on/off-delay timers but keeps the state (after a gap in the data, time
   /// without data must not count as time the condition held).
   void restart_timers();
+  /// Replaces the thresholds (a learnt baseline completed, the operating state changed); the
+  /// state and timers are kept and the next update() judges against the new levels.
+  void set_levels(const AlarmLevels& levels) { cfg_ = levels; }
 
   [[nodiscard]] Level state() const { return state_; }
   [[nodiscard]] const AlarmLevels& levels() const { return cfg_; }
