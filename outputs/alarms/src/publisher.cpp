@@ -20,6 +20,7 @@
 #include "vibfuse/alarms/monitor.hpp"
 #include "vibfuse/alarms/settings.hpp"
 #include "vibfuse/alarms/webhook.hpp"
+#include "publisher_states.hpp"
 
 namespace vibfuse::alarms {
 
@@ -34,7 +35,8 @@ using SysClock = std::chrono::system_clock;
 // Label names this publisher sets itself. One set for every series, so a static label of one of
 // these names yields everywhere (and every series of a channel carries the same static labels,
 // which PromQL joins between them rely on).
-constexpr std::array<std::string_view, 4> kOwnLabels = {"channel", "indicator", "alarm", "level"};
+constexpr std::array<std::string_view, 5> kOwnLabels = {"channel", "indicator", "alarm", "level",
+                                                        "state"};
 
 bool valid_label_name(std::string_view n) {
   if (n.empty() || n.starts_with("__")) return false;
@@ -87,6 +89,8 @@ struct ChannelState {
   prometheus::Gauge* shaft_speed = nullptr;       // only with indicators.shaft_speed_hz
   std::array<prometheus::Gauge*, 4> defect_hz{};  // bpfo, bpfi, bsf, ftf; only with a bearing
   std::vector<std::optional<SysClock::time_point>> active_since;  // per alarm
+  std::vector<std::array<prometheus::Gauge*, 2>> thresholds;      // per alarm: alert, danger
+  std::optional<CaptureTriggers> captures;
   std::uint64_t last_windows = 0;
 };
 
@@ -117,6 +121,7 @@ class MonitoringPublisher final : public outputs::Publisher {
           drain(ch);
         }
         sync_webhook_counters();
+        if (states_) states_->maybe_save(false);
       }
       if (webhook_ &&
           now - last_resend >= std::chrono::duration<double>(cfg_.webhook->resend_period_s)) {
@@ -126,6 +131,7 @@ class MonitoringPublisher final : public outputs::Publisher {
       if (!busy) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     if (webhook_) webhook_->stop();
+    if (states_) states_->maybe_save(true);
   }
 
  private:
@@ -149,6 +155,7 @@ class MonitoringPublisher final : public outputs::Publisher {
     events_ = ctx.events;
     // Our own cursor on the bus, for operator commands (acknowledge) sent by other publishers.
     if (events_ != nullptr) commands_.emplace(*events_);
+    states_.emplace(cfg_.alarms, ctx.registry);
     if (ctx.registry != nullptr) {
       auto& r = *ctx.registry;
       f_ind =
@@ -262,7 +269,7 @@ class MonitoringPublisher final : public outputs::Publisher {
           st.alarm_state.push_back(&f_state->Add(with(base, "alarm", n)));
           st.alarm_transitions.push_back(&f_trans->Add(with(base, "alarm", n)));
         }
-        add_thresholds(*f_thr, base, *st.monitor);
+        add_thresholds(*f_thr, base, st);
         st.running = &f_run->Add(base);
         st.suppressed = &f_supp->Add(base);
         st.acks = &f_ack->Add(base);
@@ -278,21 +285,68 @@ class MonitoringPublisher final : public outputs::Publisher {
           }
         }
       }
-      if (st.monitor) st.active_since.assign(st.monitor->alarm_count(), std::nullopt);
+      if (st.monitor) {
+        st.active_since.assign(st.monitor->alarm_count(), std::nullopt);
+        std::vector<std::string> skipped;
+        states_->add_channel(info.name, channel_labels(info, skipped), st.monitor.get());
+        if (cfg_.captures) st.captures.emplace(*cfg_.captures, st.monitor->indicator_names());
+      } else {
+        states_->add_channel(info.name, {}, nullptr);
+      }
       channels_.push_back(std::move(st));
     }
+    states_->load();
   }
 
   // One constant series per alarm level, labelled like the channel's other series plus the
   // indicator, so a dashboard draws the levels next to vibfuse_indicator_value.
+  // Learned rules change their levels with the state and the learning: refresh_thresholds()
+  // keeps these series on the levels in effect (NaN while a rule waits for its baseline).
   static void add_thresholds(prometheus::Family<prometheus::Gauge>& f,
-                             const prometheus::Labels& base, const ChannelMonitor& m) {
+                             const prometheus::Labels& base, ChannelState& ch) {
+    const ChannelMonitor& m = *ch.monitor;
+    ch.thresholds.assign(m.alarm_count(), {nullptr, nullptr});
     for (std::size_t a = 0; a < m.alarm_count(); ++a) {
+      if (m.is_health(a)) continue;
       const AlarmLevels* l = m.levels(a);
-      if (l == nullptr) continue;
       const auto labels = with(base, "indicator", m.alarm_names()[a]);
-      f.Add(with(labels, "level", "alert")).Set(l->alert);
-      if (l->danger) f.Add(with(labels, "level", "danger")).Set(*l->danger);
+      ch.thresholds[a][0] = &f.Add(with(labels, "level", "alert"));
+      if (l == nullptr || l->danger) ch.thresholds[a][1] = &f.Add(with(labels, "level", "danger"));
+    }
+    refresh_thresholds(ch);
+  }
+
+  static void refresh_thresholds(ChannelState& ch) {
+    for (std::size_t a = 0; a < ch.thresholds.size(); ++a) {
+      const AlarmLevels* l = ch.monitor->levels(a);
+      if (ch.thresholds[a][0] != nullptr) ch.thresholds[a][0]->Set(l ? l->alert : std::nan(""));
+      if (ch.thresholds[a][1] != nullptr) {
+        ch.thresholds[a][1]->Set(l && l->danger ? *l->danger : std::nan(""));
+      }
+    }
+  }
+
+  // Facts for the recorder's sidecar, just before the event that starts the capture.
+  void publish_capture_info(const ChannelState& ch, std::int64_t index) {
+    if (events_ == nullptr) return;
+    outputs::Event e;
+    e.kind = outputs::EventKind::kCaptureInfo;
+    e.channel = ch.id;
+    e.sample_index = index;
+    const auto& m = *ch.monitor;
+    e.set_name("state=" + m.state_name());
+    e.value = m.states() != nullptr ? static_cast<double>(m.states()->state()) : -1.0;
+    events_->publish(e);
+    e.set_name("speed_hz");
+    e.value = m.engine().shaft_speed_hz();
+    events_->publish(e);
+    const auto v = m.engine().values();
+    const std::vector<std::size_t> fallback = {indicators::kVelocityRms};
+    const auto& idx = ch.captures ? ch.captures->indicators() : fallback;
+    for (const std::size_t i : idx) {
+      e.set_name(m.indicator_names()[i]);
+      e.value = v[i];
+      events_->publish(e);
     }
   }
 
@@ -308,6 +362,7 @@ class MonitoringPublisher final : public outputs::Publisher {
     e.health = ch.monitor->is_health(t.alarm) ? 1 : 0;
     e.sample_index = t.alarm == kStalled ? -1 : std::llround(t.t_s * ch.fs_hz);
     e.set_name(ch.monitor->alarm_names()[t.alarm]);
+    if (t.to > t.from && e.health == 0) publish_capture_info(ch, e.sample_index);
     events_->publish(e);
     if (events_published_) events_published_->Increment();
   }
@@ -321,6 +376,14 @@ class MonitoringPublisher final : public outputs::Publisher {
     outputs::Event e;
     for (int i = 0; i < 64 && commands_->next(e); ++i) {
       any = true;
+      if (e.kind == outputs::EventKind::kRelearn) {
+        if (e.channel == outputs::kAllChannels) {
+          states_->relearn(detail::StatesSupport::kAll);
+        } else if (e.channel < channels_.size()) {
+          states_->relearn(e.channel);
+        }
+        continue;
+      }
       if (e.kind != outputs::EventKind::kAcknowledge) continue;  // our own alarms, captures, ...
       if (e.channel == outputs::kAllChannels) {
         for (auto& ch : channels_) acknowledge(ch);
@@ -378,6 +441,22 @@ class MonitoringPublisher final : public outputs::Publisher {
         for (std::size_t k = 0; k < 4; ++k) ch.defect_hz[k]->Set(f[k]);
       }
       if (ch.suppressed) ch.suppressed->Set(ch.monitor->suppressed() ? 1 : 0);
+      const bool levels_changed = ch.monitor->take_levels_changed();
+      if (levels_changed) refresh_thresholds(ch);
+      const bool state_changed = states_->after_window(b.channel, levels_changed);
+      if (ch.captures) {
+        const double t = ch.monitor->signal_time_s();
+        if (const char* why = ch.captures->on_window(t, state_changed, v)) {
+          const auto index = std::llround(t * ch.fs_hz);
+          publish_capture_info(ch, index);
+          outputs::Event e;
+          e.kind = outputs::EventKind::kCaptureRequest;
+          e.channel = ch.id;
+          e.sample_index = index;
+          e.set_name(why);
+          if (events_ != nullptr) events_->publish(e);
+        }
+      }
     }
     drain(ch);
   }
@@ -390,6 +469,7 @@ class MonitoringPublisher final : public outputs::Publisher {
     e.labels["channel"] = ch.name;
     e.labels["kind"] = m.is_health(alarm) ? "sensor_health" : "vibration";
     e.labels["severity"] = level == Level::danger ? "critical" : "warning";
+    if (m.states() != nullptr) e.labels["state"] = m.state_name();
     e.annotations["summary"] = ch.name + ": " + m.alarm_names()[alarm] + " " + to_string(level);
     if (std::isfinite(value)) e.annotations["value"] = std::to_string(value);
     return e;
@@ -400,11 +480,11 @@ class MonitoringPublisher final : public outputs::Publisher {
     for (const auto& t : m.transitions()) {
       const auto& name = m.alarm_names()[t.alarm];
       if (t.to > t.from) {
-        spdlog::warn("alarm channel={} alarm={} from={} to={} value={}", ch.name, name,
-                     to_string(t.from), to_string(t.to), t.value);
+        spdlog::warn("alarm channel={} alarm={} from={} to={} value={} state={}", ch.name, name,
+                     to_string(t.from), to_string(t.to), t.value, m.state_name());
       } else {
-        spdlog::info("alarm channel={} alarm={} from={} to={} value={}", ch.name, name,
-                     to_string(t.from), to_string(t.to), t.value);
+        spdlog::info("alarm channel={} alarm={} from={} to={} value={} state={}", ch.name, name,
+                     to_string(t.from), to_string(t.to), t.value, m.state_name());
       }
       if (t.alarm < ch.alarm_state.size()) {
         ch.alarm_state[t.alarm]->Set(static_cast<double>(t.to));
@@ -465,6 +545,7 @@ class MonitoringPublisher final : public outputs::Publisher {
   std::unique_ptr<WebhookSender> webhook_;
   outputs::EventBus* events_ = nullptr;
   std::optional<outputs::EventBus::Reader> commands_;
+  std::optional<detail::StatesSupport> states_;
   std::uint64_t commands_lost_ = 0;
   std::uint64_t ack_rejected_logged_ = 0;
   prometheus::Counter* events_published_ = nullptr;
@@ -491,6 +572,7 @@ const outputs::PublisherDescriptor& monitoring_publisher_descriptor() {
         // typo is a config error rather than a channel silently not monitored.
         try {
           ChannelMonitor probe(s->indicators, s->alarms, kProbeRateHz);
+          if (s->captures) CaptureTriggers probe_triggers(*s->captures, probe.indicator_names());
           if (s->webhook) WebhookSender probe_sender(*s->webhook);
         } catch (const std::exception& e) {
           c.error(settings.node, e.what());

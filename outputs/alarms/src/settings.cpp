@@ -170,7 +170,9 @@ const Schema<MonitoringSettings>& MonitoringSettings::schema() {
     Schema<MonitoringSettings> m("monitoring");
     m.field("indicators", &MonitoringSettings::indicators, {.doc = "Indicator settings."})
         .field("alarms", &MonitoringSettings::alarms, {.doc = "Alarm settings."})
-        .field("webhook", &MonitoringSettings::webhook, {.doc = "Optional alert webhook."});
+        .field("webhook", &MonitoringSettings::webhook, {.doc = "Optional alert webhook."})
+        .field("captures", &MonitoringSettings::captures,
+               {.doc = "Captures asked of the recorder: interval, state change, indicator change."});
     return m;
   }();
   return s;

@@ -24,6 +24,17 @@ enum class EventKind : std::uint16_t {
   /// An operator acknowledged the latched alarms of `channel` (kAllChannels: of every channel);
   /// the monitoring publisher releases those whose condition is gone (docs/alarms.md).
   kAcknowledge = 3,
+  // 10..19: operating states, baselines and triggered captures (docs/alarms.md, recorder.md).
+  /// The monitoring publisher asks for a capture of `channel` at `sample_index`; `name` is the
+  /// trigger ("interval", "state_change", "indicator_change").
+  kCaptureRequest = 10,
+  /// One fact for the next capture's sidecar of `channel`, sent just before a kCaptureRequest or
+  /// kAlarm: `name` is "state=<name>" (value = state index), "speed_hz" or an indicator name,
+  /// `value` its value.
+  kCaptureInfo = 11,
+  /// An operator asked to forget the learned baselines of `channel` (kAllChannels: of every
+  /// channel); the monitoring publisher relearns them.
+  kRelearn = 12,
 };
 
 /// Event::channel of a command meant for every channel (kAcknowledge).
@@ -41,6 +52,7 @@ struct Event {
   std::uint8_t health = 0;        ///< kAlarm: 1 when it is a sensor-health alarm
   std::uint8_t reserved[7] = {};  ///< zero; keeps the layout explicit
   std::array<char, 40> name{};    ///< kAlarm: alarm name (NUL-terminated, truncated)
+  double value = 0.0;             ///< kCaptureInfo: the value named by `name`
 
   void set_name(std::string_view n) noexcept {
     name.fill('\0');

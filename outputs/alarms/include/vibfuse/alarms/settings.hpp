@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "vibfuse/alarms/baseline.hpp"
+#include "vibfuse/alarms/capture_triggers.hpp"
 #include "vibfuse/alarms/operating_state.hpp"
 #include "vibfuse/alarms/state_machine.hpp"
 #include "vibfuse/config/schema.hpp"
@@ -100,6 +101,8 @@ struct MonitoringSettings {
   indicators::IndicatorSettings indicators;
   AlarmsSettings alarms;
   std::optional<WebhookSettings> webhook;
+  /// Captures asked of the recorder beyond alarms (interval, state change, indicator change).
+  std::optional<CaptureTriggerSettings> captures;
   static const config::Schema<MonitoringSettings>& schema();
 };
 
