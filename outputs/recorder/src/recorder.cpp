@@ -14,6 +14,7 @@
 #include <cmath>
 #include <ctime>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <thread>
 
@@ -28,8 +29,23 @@ const char* reason_name(TriggerReason r) {
       return "manual";
     case TriggerReason::kThreshold:
       return "threshold";
+    case TriggerReason::kInterval:
+      return "interval";
+    case TriggerReason::kStateChange:
+      return "state_change";
+    case TriggerReason::kIndicatorChange:
+      return "indicator_change";
   }
   return "unknown";
+}
+
+TriggerReason reason_from_name(std::string_view n) {
+  if (n == "interval") return TriggerReason::kInterval;
+  if (n == "state_change") return TriggerReason::kStateChange;
+  if (n == "indicator_change") return TriggerReason::kIndicatorChange;
+  if (n == "alarm") return TriggerReason::kAlarm;
+  if (n == "threshold") return TriggerReason::kThreshold;
+  return TriggerReason::kManual;
 }
 
 namespace {
@@ -209,6 +225,14 @@ struct Recorder::Channel {
   bool pending = false;
   std::int64_t pending_index = -1;  // -1: at the next sample
   TriggerReason pending_reason = TriggerReason::kAlarm;
+  // Sidecar: the latest facts from the monitoring publisher, those of the pending trigger and
+  // those of the running capture with where it starts.
+  CaptureFacts facts;
+  CaptureFacts pending_facts;
+  SidecarData side;
+  std::map<std::string, std::string> labels;
+  std::string channel_name;
+  std::uint32_t id = 0;
 
   void push_pre(const double* x, std::size_t n) {
     if (pre.empty()) return;
@@ -241,6 +265,9 @@ Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channel
     c->fs_hz = ci.fs_hz;
     c->rate_hz = static_cast<std::uint32_t>(std::lround(ci.fs_hz));
     c->name = safe_name(ci.name);
+    c->channel_name = ci.name;
+    c->id = ci.id;
+    c->labels = ci.labels;
     c->max_samples =
         std::max<std::uint64_t>(1, static_cast<std::uint64_t>(s_.rotate_period_s * ci.fs_hz));
     c->pre_n = static_cast<std::size_t>(std::llround(s_.event_pre_s * ci.fs_hz));
@@ -336,6 +363,17 @@ bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t 
     return false;
   }
   spdlog::info("recorder: event capture ({}) on {} -> {}", reason_name(why), c.name, path);
+  c.side = SidecarData{};
+  c.side.channel = c.channel_name;
+  c.side.labels = c.labels;
+  c.side.sample_rate_hz = c.fs_hz;
+  c.side.trigger = reason_name(why);
+  c.side.trigger_index = trigger_index;
+  c.side.trigger_time_ns = trigger_time_ns + realtime_offset_ns_;
+  c.side.pre_s = s_.event_pre_s;
+  c.side.post_s = s_.event_post_s;
+  c.side.wav = fs::path(path).filename().string();
+  c.side.facts = c.pending_facts;
   // The ring holds [position - pre_filled, position); the capture wants
   // [trigger_index - pre_n, trigger_index + post_n). The trigger may lie behind `position` when
   // the alarm reached the recorder late: the ring's extra event_max_delay_s covers that.
@@ -343,6 +381,11 @@ bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t 
   const auto oldest = position - static_cast<std::int64_t>(c.pre_filled);
   const auto from = std::max(oldest, trigger_index - static_cast<std::int64_t>(c.pre_n));
   const auto to = std::min(position, trigger_index + post_n);
+  const std::int64_t first = from < to && !c.pre.empty() ? from : std::max(position, trigger_index);
+  c.side.first_index = first;
+  c.side.first_time_ns =
+      c.side.trigger_time_ns -
+      static_cast<std::int64_t>(static_cast<double>(trigger_index - first) / c.fs_hz * 1e9);
   if (from < to && c.pre.size() > 0) {
     const std::size_t cap = c.pre.size();
     std::size_t at =
@@ -371,11 +414,22 @@ void Recorder::on_event(const outputs::Event& e) {
     ++stat;
     m->Increment();
   };
-  if (e.kind == outputs::EventKind::kAcknowledge) return;  // a command to the alarms, no trigger
+  if (e.kind == outputs::EventKind::kCaptureInfo) {
+    if (e.channel < ch_.size()) ch_[e.channel]->facts.apply(e);
+    return;
+  }
+  // Commands to the alarms, or our own announcements: no trigger.
+  if (e.kind == outputs::EventKind::kAcknowledge || e.kind == outputs::EventKind::kRelearn ||
+      e.kind == outputs::EventKind::kCaptureWritten) {
+    return;
+  }
   TriggerReason why = TriggerReason::kManual;
   bool wanted = false;
   if (e.kind == outputs::EventKind::kManual) {
     wanted = true;
+  } else if (e.kind == outputs::EventKind::kCaptureRequest) {
+    wanted = true;
+    why = reason_from_name(e.name_view());
   } else if (e.kind == outputs::EventKind::kAlarm && e.to > e.from) {
     why = TriggerReason::kAlarm;
     if (e.health != 0) {
@@ -398,6 +452,7 @@ void Recorder::on_event(const outputs::Event& e) {
   c.pending = true;
   c.pending_index = e.sample_index;
   c.pending_reason = why;
+  c.pending_facts = c.facts;
 }
 
 void Recorder::add_lost_triggers(std::uint64_t n) {
@@ -409,9 +464,26 @@ void Recorder::finish_event(Channel& c) {
   if (!c.ev.is_open()) return;
   const std::string path = c.ev.path();
   const auto bytes = c.ev.file_bytes();
+  c.side.samples = c.ev.samples();
   c.ev.close();
   c.post_left = 0;
   ++stats_.events_written;
+  std::string err;
+  if (write_sidecar(path, c.side, err)) {
+    ++stats_.sidecars_written;
+  } else {
+    ++stats_.write_errors;
+    m_->errors->Increment();
+    spdlog::error("recorder: capture sidecar: {}", err);
+  }
+  if (events_ != nullptr) {
+    outputs::Event done;
+    done.kind = outputs::EventKind::kCaptureWritten;
+    done.channel = c.id;
+    done.sample_index = c.side.trigger_index;
+    done.set_name(c.side.trigger);
+    events_->publish(done);
+  }
   closed_events_.push_back({path, bytes});
   enforce_retention();
 }
@@ -545,6 +617,8 @@ void Recorder::enforce_retention() {
     while (!files.empty() && total > limit) {
       std::error_code ec;
       fs::remove(files.front().path, ec);
+      std::error_code ignored;  // a capture's sidecar goes with it (continuous files have none)
+      fs::remove(sidecar_path(files.front().path), ignored);
       if (ec) {
         ++stats_.write_errors;
         m_->errors->Increment();
@@ -578,6 +652,7 @@ void Recorder::close() {
 
 void RecorderPublisher::run(outputs::PublisherContext& ctx) {
   Recorder r(settings_, ctx.channels, ctx.registry);
+  r.set_events(ctx.events);
   // Capture downloads are written asynchronously and progressed by poll() in this loop, so a
   // slow browser never holds up recording.
   boost::asio::io_context io(1);

@@ -35,6 +35,9 @@ enum class EventKind : std::uint16_t {
   /// An operator asked to forget the learned baselines of `channel` (kAllChannels: of every
   /// channel); the monitoring publisher relearns them.
   kRelearn = 12,
+  /// The recorder finished an event capture of `channel` (and its JSON sidecar): `name` is its
+  /// trigger reason, `sample_index` the trigger's index; GET /api/v1/captures lists the file.
+  kCaptureWritten = 13,
 };
 
 /// Event::channel of a command meant for every channel (kAcknowledge).

@@ -11,6 +11,7 @@
 
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/outputs/publisher.hpp"
+#include "vibfuse/recorder/sidecar.hpp"
 #include "vibfuse/recorder/trigger.hpp"
 #include "vibfuse/recorder/wav.hpp"
 #include "vibfuse/web/http.hpp"
@@ -60,6 +61,7 @@ struct RecorderStats {
   std::uint64_t triggers_lost = 0;      ///< overwritten on the event bus before they were read
   std::uint64_t write_errors = 0;
   std::uint64_t samples_lost = 0;
+  std::uint64_t sidecars_written = 0;
 };
 
 /// The recording engine, driven block by block and by events. Not thread-safe: one thread calls
@@ -79,6 +81,8 @@ class Recorder {
   void on_event(const outputs::Event& e);
   /// Bus events this recorder's reader lost (the publisher loop reports them here, counted).
   void add_lost_triggers(std::uint64_t n);
+  /// Where a finished capture is announced (EventKind::kCaptureWritten); null: nowhere.
+  void set_events(outputs::EventBus* bus) { events_ = bus; }
   /// Periodic work: header refresh every header_update_period_s, retention. Call often.
   void tick();
   /// Finishes every open file and capture.
@@ -109,6 +113,7 @@ class Recorder {
   };
   std::deque<Closed> closed_recordings_;  ///< oldest first
   std::deque<Closed> closed_events_;      ///< oldest first
+  outputs::EventBus* events_ = nullptr;
   std::int64_t realtime_offset_ns_ = 0;
   std::int64_t last_header_update_ns_ = 0;
 };
