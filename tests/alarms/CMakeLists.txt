@@ -19,3 +19,8 @@ vibfuse_add_test(alarm_ack_e2e_test
   SOURCES ack_e2e_test.cpp
   DEPS vibfuse::alarms vibfuse::web prometheus-cpp::core Boost::boost Threads::Threads
   LABELS alarms)
+# Operating states, learned baselines (the mine-loads scenario through the monitor), persistence.
+vibfuse_add_test(alarm_states_test
+  SOURCES states_test.cpp
+  DEPS vibfuse::alarms vibfuse::scenarios
+  LABELS alarms)

@@ -3,6 +3,8 @@
 
 #include "vibfuse/scenarios/scenario.hpp"
 
+#include "mine_loads.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -279,7 +281,7 @@ const config::Schema<ScenarioSpec>& ScenarioSpec::schema() {
     config::Schema<ScenarioSpec> sc("scenario");
     sc.field("name", &ScenarioSpec::name,
              {.doc = "Scenario to generate (docs/scenarios.md).",
-              .choices = {"paper-sec4", "paper-sec5", "mine"}})
+              .choices = {"paper-sec4", "paper-sec5", "mine", "mine-loads"}})
         .field("seed", &ScenarioSpec::seed, {.doc = "Random seed; same seed, same samples."})
         .field("band_hz", &ScenarioSpec::band_hz,
                {.doc = "paper-sec4: top frequency of the random signal, Hz (paper: 10, 50, 100).",
@@ -316,7 +318,7 @@ const config::Schema<ScenarioSpec>& ScenarioSpec::schema() {
 }
 
 std::vector<std::string> Scenario::names() {
-  return {"paper-sec4", "paper-sec5", "mine"};
+  return {"paper-sec4", "paper-sec5", "mine", "mine-loads"};
 }
 
 std::unique_ptr<Scenario> Scenario::make(const ScenarioSpec& spec) {
@@ -325,6 +327,8 @@ std::unique_ptr<Scenario> Scenario::make(const ScenarioSpec& spec) {
   require(std::isfinite(spec.duration_s) && spec.duration_s >= 0, "duration_s must be >= 0");
   require(std::isfinite(spec.drift_scale) && spec.drift_scale >= 0, "drift_scale must be >= 0");
   require(std::isfinite(spec.signal_scale) && spec.signal_scale >= 0, "signal_scale must be >= 0");
+
+  if (spec.name == "mine-loads") return mine_loads::make(spec);
 
   ScenarioInfo info;
   info.name = spec.name;
@@ -369,7 +373,7 @@ std::unique_ptr<Scenario> Scenario::make(const ScenarioSpec& spec) {
     default_duration_s = 7200.0;
   } else {
     throw std::invalid_argument("scenario: unknown name '" + spec.name +
-                                "' (known: paper-sec4, paper-sec5, mine)");
+                                "' (known: paper-sec4, paper-sec5, mine, mine-loads)");
   }
   if (spec.fs2_hz) {
     require(std::isfinite(*spec.fs2_hz) && *spec.fs2_hz > 0, "fs2_hz must be > 0");

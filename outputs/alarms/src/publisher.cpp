@@ -20,7 +20,7 @@
 #include "vibfuse/alarms/monitor.hpp"
 #include "vibfuse/alarms/settings.hpp"
 #include "vibfuse/alarms/webhook.hpp"
-#include "publisher_states.hpp"
+#include "vibfuse/alarms/states_support.hpp"
 
 namespace vibfuse::alarms {
 
@@ -378,7 +378,7 @@ class MonitoringPublisher final : public outputs::Publisher {
       any = true;
       if (e.kind == outputs::EventKind::kRelearn) {
         if (e.channel == outputs::kAllChannels) {
-          states_->relearn(detail::StatesSupport::kAll);
+          states_->relearn(StatesSupport::kAll);
         } else if (e.channel < channels_.size()) {
           states_->relearn(e.channel);
         }
@@ -545,7 +545,7 @@ class MonitoringPublisher final : public outputs::Publisher {
   std::unique_ptr<WebhookSender> webhook_;
   outputs::EventBus* events_ = nullptr;
   std::optional<outputs::EventBus::Reader> commands_;
-  std::optional<detail::StatesSupport> states_;
+  std::optional<StatesSupport> states_;
   std::uint64_t commands_lost_ = 0;
   std::uint64_t ack_rejected_logged_ = 0;
   prometheus::Counter* events_published_ = nullptr;

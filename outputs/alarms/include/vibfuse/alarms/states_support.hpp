@@ -16,7 +16,7 @@
 #include "vibfuse/alarms/monitor.hpp"
 #include "vibfuse/alarms/settings.hpp"
 
-namespace vibfuse::alarms::detail {
+namespace vibfuse::alarms {
 
 class StatesSupport {
  public:
@@ -65,4 +65,4 @@ class StatesSupport {
   std::chrono::steady_clock::time_point last_save_ = std::chrono::steady_clock::now();
 };
 
-}  // namespace vibfuse::alarms::detail
+}  // namespace vibfuse::alarms

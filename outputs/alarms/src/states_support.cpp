@@ -1,4 +1,4 @@
-#include "publisher_states.hpp"
+#include "vibfuse/alarms/states_support.hpp"
 
 #include <spdlog/spdlog.h>
 
@@ -7,7 +7,7 @@
 
 #include "vibfuse/alarms/baseline_store.hpp"
 
-namespace vibfuse::alarms::detail {
+namespace vibfuse::alarms {
 
 namespace {
 prometheus::Labels with(prometheus::Labels l, const std::string& k, const std::string& v) {
@@ -170,4 +170,4 @@ void StatesSupport::relearn(std::size_t i) {
   maybe_save(true);
 }
 
-}  // namespace vibfuse::alarms::detail
+}  // namespace vibfuse::alarms
