@@ -175,6 +175,38 @@ TEST(WebRoutes, AcknowledgeNeedsTheBearerToken) {
   EXPECT_EQ(off.rejected, "forbidden");
 }
 
+TEST(WebRoutes, RelearnAndCaptureRequestsNeedTheTokenAndReachTheBus) {
+  Fixture f;
+  outputs::EventBus::Reader reader(f.bus);
+  auto v = f.view();
+  for (const char* p : {"/api/v1/baselines/relearn", "/api/v1/capture?channel=mill.de.x"}) {
+    EXPECT_EQ(route(v, post(p)).status, 401U) << p;
+    EXPECT_EQ(route(v, post(p, "Bearer tok-124")).status, 401U) << p;
+    EXPECT_EQ(route(v, get(p)).status, 405U) << p;
+  }
+  // A capture names its channel; an unknown one is 404.
+  EXPECT_EQ(route(v, post("/api/v1/capture", "Bearer tok-123")).status, 400U);
+  EXPECT_EQ(route(v, post("/api/v1/capture?channel=nope", "Bearer tok-123")).status, 404U);
+  outputs::Event e;
+  EXPECT_FALSE(reader.next(e)) << "a refused request reached the bus";
+
+  EXPECT_EQ(route(v, post("/api/v1/baselines/relearn", "Bearer tok-123")).status, 202U);
+  ASSERT_TRUE(reader.next(e));
+  EXPECT_EQ(e.kind, outputs::EventKind::kRelearn);
+  EXPECT_EQ(e.channel, outputs::kAllChannels);
+  EXPECT_EQ(route(v, post("/api/v1/baselines/relearn?channel=mill.nde.y", "Bearer tok-123")).status,
+            202U);
+  ASSERT_TRUE(reader.next(e));
+  EXPECT_EQ(e.kind, outputs::EventKind::kRelearn);
+  EXPECT_EQ(e.channel, 1U);
+  const Reply cap = route(v, post("/api/v1/capture?channel=mill.de.x", "Bearer tok-123"));
+  EXPECT_EQ(cap.status, 202U) << cap.body;
+  ASSERT_TRUE(reader.next(e));
+  EXPECT_EQ(e.kind, outputs::EventKind::kManual);
+  EXPECT_EQ(e.channel, 0U);
+  EXPECT_EQ(e.sample_index, -1);  // from the recorder's next sample
+}
+
 TEST(WebRoutes, OverviewJoinsLabelsAndSeries) {
   Fixture f;
   const Reply r = route(f.view(), get("/api/v1/overview"));

@@ -9,6 +9,8 @@ namespace vibfuse::web {
 
 namespace {
 constexpr std::string_view kAckPath = "/api/v1/alarms/ack";
+constexpr std::string_view kRelearnPath = "/api/v1/baselines/relearn";
+constexpr std::string_view kCapturePath = "/api/v1/capture";
 
 Reply method_not_allowed(const char* allow) {
   auto r = json_error(405, std::string("use ") + allow, "method");
@@ -58,6 +60,14 @@ Reply static_reply(const std::vector<Asset>& assets, std::string_view raw_path) 
 }
 
 Reply ack_reply(const RouteView& v, const Request& r) {
+  return command_reply(v, r, outputs::EventKind::kAcknowledge);
+}
+
+Reply command_reply(const RouteView& v, const Request& r, outputs::EventKind kind) {
+  const bool ack = kind == outputs::EventKind::kAcknowledge;
+  const char* what = ack                                        ? "acknowledging"
+                     : kind == outputs::EventKind::kRelearn ? "relearning baselines"
+                                                            : "requesting a capture";
   if (v.token.empty()) {
     return json_error(403, "writes are disabled: no http.auth.token_file configured", "forbidden");
   }
@@ -65,7 +75,8 @@ Reply ack_reply(const RouteView& v, const Request& r) {
   const std::string_view auth = r.authorization;
   if (auth.size() <= kBearer.size() || auth.substr(0, kBearer.size()) != kBearer ||
       !token_matches(auth.substr(kBearer.size()), v.token)) {
-    auto e = json_error(401, "acknowledging needs Authorization: Bearer <token>", "unauthorized");
+    auto e = json_error(401, std::string(what) + " needs Authorization: Bearer <token>",
+                        "unauthorized");
     e.headers.emplace_back("WWW-Authenticate", "Bearer realm=\"vibfuse\"");
     return e;
   }
@@ -73,7 +84,9 @@ Reply ack_reply(const RouteView& v, const Request& r) {
   // The channel goes in the query. A body (a form's `channel=x`) is not read, and ignoring it
   // would acknowledge every channel: refuse it instead.
   if (!r.body.empty()) {
-    return json_error(400, "the acknowledge takes no body; name the channel as ?channel=NAME",
+    return json_error(400,
+                      std::string(ack ? "the acknowledge" : "the command") +
+                          " takes no body; name the channel as ?channel=NAME",
                       "bad_query");
   }
   const auto q = parse_query(r.target);
@@ -81,8 +94,11 @@ Reply ack_reply(const RouteView& v, const Request& r) {
     if (k != "channel")
       return json_error(400, "unknown parameter '" + k + "'; only channel=NAME", "bad_query");
   }
+  // A capture is of one channel; acknowledge and relearn default to every channel.
+  if (kind == outputs::EventKind::kManual && q.find("channel") == q.end())
+    return json_error(400, "missing channel=NAME", "bad_query");
   outputs::Event e;
-  e.kind = outputs::EventKind::kAcknowledge;
+  e.kind = kind;
   e.channel = outputs::kAllChannels;
   std::string which = "null";
   if (const auto it = q.find("channel"); it != q.end()) {
@@ -94,11 +110,16 @@ Reply ack_reply(const RouteView& v, const Request& r) {
     e.channel = c->id;
     which = json_quote(c->name);
   }
-  if (v.events == nullptr) return json_error(503, "no event bus to carry the acknowledgement");
+  if (v.events == nullptr) return json_error(503, "no event bus to carry the command");
   v.events->publish(e);
-  return json_reply("{\"status\":\"accepted\",\"channel\":" + which +
-                        ",\"note\":\"latched alarms whose condition is gone are released by the "
-                        "monitoring publisher\"}\n",
+  const char* note = ack ? "latched alarms whose condition is gone are released by the monitoring "
+                           "publisher"
+                     : kind == outputs::EventKind::kRelearn
+                         ? "the monitoring publisher forgets the learned baselines and relearns"
+                         : "the recorder captures the channel from its next sample (GET "
+                           "/api/v1/captures lists it when written)";
+  return json_reply("{\"status\":\"accepted\",\"channel\":" + which + ",\"note\":\"" + note +
+                        "\"}\n",
                     202);
 }
 
@@ -111,6 +132,11 @@ Reply route(const RouteView& v, const Request& r) {
   if (path == kAckPath) {
     if (r.method != "POST") return method_not_allowed("POST");
     return ack_reply(v, r);
+  }
+  if (path == kRelearnPath || path == kCapturePath) {
+    if (r.method != "POST") return method_not_allowed("POST");
+    return command_reply(
+        v, r, path == kRelearnPath ? outputs::EventKind::kRelearn : outputs::EventKind::kManual);
   }
   if (!get) return method_not_allowed("GET");
   if (path == "/metrics") return metrics_reply(*v.families);

@@ -77,6 +77,10 @@ Reply static_reply(const std::vector<Asset>& assets, std::string_view path);
 /// POST /api/v1/alarms/ack[?channel=NAME]: checks the bearer token, then puts the command on the
 /// bus (202).
 Reply ack_reply(const RouteView& v, const Request& r);
+/// The authenticated commands that go on the bus (202): kAcknowledge (/api/v1/alarms/ack),
+/// kRelearn (POST /api/v1/baselines/relearn[?channel=NAME]) and kManual (POST
+/// /api/v1/capture?channel=NAME, a capture from the recorder's next sample).
+Reply command_reply(const RouteView& v, const Request& r, outputs::EventKind kind);
 /// GET /api/v1/overview: every channel with its labels, indicators, alarm states, degraded and
 /// sensor-health state and shaft speed, from the metric families.
 Reply overview_reply(const std::vector<prometheus::MetricFamily>& families,
