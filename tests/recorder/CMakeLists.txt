@@ -12,3 +12,8 @@ vibfuse_add_test(recorder_captures_test
   SOURCES captures_test.cpp
   DEPS vibfuse::recorder nlohmann_json::nlohmann_json
   LABELS recorder)
+# Triggered captures (interval, state change, indicator change, request, alarm) and sidecars.
+vibfuse_add_test(triggered_capture_test
+  SOURCES triggered_capture_test.cpp
+  DEPS vibfuse::recorder vibfuse::alarms nlohmann_json::nlohmann_json prometheus-cpp::core
+  LABELS recorder)

@@ -141,6 +141,7 @@ TEST(AlarmCapture, AlarmRiseWritesPreAndPostTriggerSamples) {
   for (const auto& e : fs::directory_iterator(dir / "events")) {
     std::smatch m;
     const auto name = e.path().filename().string();
+    if (e.path().extension() == ".json") continue;  // each capture's sidecar
     ASSERT_TRUE(std::regex_match(name, m, re)) << name;
     captured.push_back(std::stoll(m[1]));
     if (captured.back() == trigger) file = e.path();

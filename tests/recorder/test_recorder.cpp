@@ -16,10 +16,12 @@
 
 #include "vibfuse/config/diagnostics.hpp"
 #include "vibfuse/recorder/recorder.hpp"
+#include "wav_read.hpp"
 
 using namespace vibfuse;
 using namespace vibfuse::recorder;
 namespace fs = std::filesystem;
+using namespace vibfuse::recorder::test;  // NOLINT: value, sox_read, soxi_samples
 
 namespace {
 
@@ -35,34 +37,6 @@ outputs::Event alarm_event(std::uint32_t ch, std::int64_t index, std::uint8_t fr
   e.health = health;
   e.set_name("velocity_rms_mm_s");
   return e;
-}
-
-/// Exactly representable in float32 and inside (-1, 1): sox converts through normalised
-/// integers and would clip or round anything else.
-double value(std::int64_t idx) {
-  return static_cast<double>((idx % 8192) - 4096) / 8192.0;
-}
-
-std::string run_capture(const std::string& cmd) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (p == nullptr) return out;
-  char buf[65536];
-  std::size_t n = 0;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  pclose(p);
-  return out;
-}
-
-long soxi_samples(const fs::path& f) {
-  return std::atol(run_capture("soxi -s '" + f.string() + "' 2>/dev/null").c_str());
-}
-
-std::vector<float> sox_read(const fs::path& f) {
-  const auto raw = run_capture("sox '" + f.string() + "' -t f32 - 2>/dev/null");
-  std::vector<float> x(raw.size() / 4);
-  std::memcpy(x.data(), raw.data(), x.size() * 4);
-  return x;
 }
 
 /// Fresh temporary directory per test, removed afterwards.
@@ -110,7 +84,9 @@ class RecorderTest : public testing::Test {
   }
   std::vector<fs::path> events() const {
     std::vector<fs::path> out;
-    for (const auto& e : fs::directory_iterator(dir_ / "events")) out.push_back(e.path());
+    for (const auto& e : fs::directory_iterator(dir_ / "events")) {
+      if (e.path().extension() == ".wav") out.push_back(e.path());  // sidecars sit beside them
+    }
     std::sort(out.begin(), out.end());
     return out;
   }

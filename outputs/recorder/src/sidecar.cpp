@@ -69,7 +69,8 @@ std::string sidecar_json(const SidecarData& d) {
   j["post_s"] = d.post_s;
   j["trigger"] = {{"reason", d.trigger},
                   {"index", d.trigger_index},
-                  {"time", rfc3339_ns(d.trigger_time_ns)}};
+                  {"time", rfc3339_ns(d.trigger_time_ns)},
+                  {"time_unix_s", static_cast<double>(d.trigger_time_ns) * 1e-9}};
   const auto& f = d.facts;
   j["state"] = f.state.empty() ? nlohmann::json() : nlohmann::json(f.state);
   j["speed_hz"] = f.has_speed ? number(f.speed_hz) : nlohmann::json();

@@ -1,0 +1,42 @@
+#pragma once
+// Shared by the recorder tests: a test signal exactly representable in float32, and WAV files
+// read back with sox/soxi (an independent reader that handles IEEE-float format 3).
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace vibfuse::recorder::test {
+
+/// Exactly representable in float32 and inside (-1, 1): sox converts through normalised
+/// integers and would clip or round anything else.
+inline double value(std::int64_t idx) {
+  return static_cast<double>((idx % 8192) - 4096) / 8192.0;
+}
+
+inline std::string run_capture(const std::string& cmd) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return out;
+  char buf[65536];
+  std::size_t n = 0;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  pclose(p);
+  return out;
+}
+
+inline long soxi_samples(const std::filesystem::path& f) {
+  return std::atol(run_capture("soxi -s '" + f.string() + "' 2>/dev/null").c_str());
+}
+
+inline std::vector<float> sox_read(const std::filesystem::path& f) {
+  const auto raw = run_capture("sox '" + f.string() + "' -t f32 - 2>/dev/null");
+  std::vector<float> x(raw.size() / 4);
+  std::memcpy(x.data(), raw.data(), x.size() * 4);
+  return x;
+}
+
+}  // namespace vibfuse::recorder::test
