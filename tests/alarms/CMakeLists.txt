@@ -24,3 +24,7 @@ vibfuse_add_test(alarm_states_test
   SOURCES states_test.cpp
   DEPS vibfuse::alarms vibfuse::scenarios
   LABELS alarms)
+vibfuse_add_test(alarm_states_support_test
+  SOURCES states_support_test.cpp
+  DEPS vibfuse::alarms prometheus-cpp::core Boost::boost Threads::Threads
+  LABELS alarms)
