@@ -28,3 +28,7 @@ vibfuse_add_test(alarm_states_support_test
   SOURCES states_support_test.cpp
   DEPS vibfuse::alarms prometheus-cpp::core Boost::boost Threads::Threads
   LABELS alarms)
+vibfuse_add_test(alarm_spectral_test
+  SOURCES spectral_test.cpp
+  DEPS vibfuse::alarms
+  LABELS alarms)

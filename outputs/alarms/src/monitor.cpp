@@ -15,6 +15,7 @@ constexpr const char* kHealthNames[kHealthCount] = {"stream_stalled",     "low_r
 // The machine counts as stopped once the running indicator falls below this share of the
 // threshold, so a machine idling at the threshold does not toggle every window.
 constexpr double kRunningHysteresis = 0.8;
+constexpr std::size_t kNoBand = std::numeric_limits<std::size_t>::max();
 
 std::size_t find_indicator(const std::vector<std::string>& names, const std::string& want) {
   const auto it = std::find(names.begin(), names.end(), want);
@@ -30,6 +31,12 @@ std::size_t find_indicator(const std::vector<std::string>& names, const std::str
 ChannelMonitor::ChannelMonitor(const indicators::IndicatorSettings& ind,
                                const AlarmsSettings& alarms, double fs_hz)
     : engine_(ind, fs_hz), cfg_(alarms), fs_(fs_hz) {
+  names_ = engine_.names();
+  if (!cfg_.spectral.empty()) {
+    spectral_.emplace(cfg_.spectral, ind);
+    for (const auto& b : cfg_.spectral) names_.push_back(b.value_name());
+  }
+  ext_.assign(names_.size(), kNaN);
   // Health faults are binary conditions fed as 0/1 into a single-level machine: raised at once,
   // cleared after the health off-delay (a flapping connection then shows as one fault).
   AlarmLevels h;
@@ -50,19 +57,36 @@ ChannelMonitor::ChannelMonitor(const indicators::IndicatorSettings& ind,
     v.iso_10816_3 = cfg_.iso_10816_3;
     rules.insert(rules.begin(), v);
   }
+  // Each spectral band is one more rule, on its own value.
+  const std::size_t first_spectral = rules.size();
+  for (const auto& b : cfg_.spectral) {
+    RuleSettings r;
+    r.indicator = b.value_name();
+    r.alert = b.alert;
+    r.danger = b.danger;
+    r.learned = b.learned;
+    r.hysteresis = b.hysteresis;
+    r.on_delay_s = b.on_delay_s;
+    r.off_delay_s = b.off_delay_s;
+    r.latch = b.latch;
+    rules.push_back(r);
+  }
+  for (std::size_t i = 0; i < rules.size(); ++i) {
+    rule_spectral_.push_back(i >= first_spectral ? i - first_spectral : kNoBand);
+  }
   for (const auto& r : rules) {
-    rule_indicator_.push_back(find_indicator(engine_.names(), r.indicator));
+    rule_indicator_.push_back(find_indicator(names_, r.indicator));
     rules_.emplace_back(r.levels());
     alarm_names_.push_back(r.indicator);
   }
   setup_learned(ind, rules);
-  running_indicator_ = find_indicator(engine_.names(), cfg_.running.indicator);
+  running_indicator_ = find_indicator(names_, cfg_.running.indicator);
   if (cfg_.running.min_speed_hz && !ind.shaft_speed_hz) {
     throw std::invalid_argument(
         "running.min_speed_hz needs indicators.shaft_speed_hz (and speed_search to measure it)");
   }
   running_by_speed_ = !cfg_.running.min_speed_hz;  // with one: stopped until a speed is measured
-  baselines_.assign(engine_.names().size(), kNaN);
+  baselines_.assign(names_.size(), kNaN);
   transitions_.reserve(16 + 8 * alarm_names_.size());
 }
 
@@ -75,7 +99,11 @@ void ChannelMonitor::record(std::size_t alarm, Level from, Level to, double valu
     ++counters_.transitions_dropped;
     return;
   }
-  transitions_.push_back(Transition{alarm, from, to, value, t});
+  Transition tr{alarm, from, to, value, t};
+  if (alarm >= kHealthCount && spectral_ && rule_spectral_[alarm - kHealthCount] != kNoBand) {
+    tr.frequency_hz = spectral_->frequency_hz(rule_spectral_[alarm - kHealthCount]);
+  }
+  transitions_.push_back(tr);
 }
 
 void ChannelMonitor::health(std::size_t which, double t, bool fault) {
@@ -133,7 +161,16 @@ void ChannelMonitor::on_block(const outputs::FusedBlock& b, double now_s) {
     const double rms = engine_.values()[indicators::kAccRms];
     if (std::isfinite(rms)) health(kFlatLine, t, rms < cfg_.health.flat_line_rms_m_s2);
   }
-  if (r.short_windows > 0 || r.displacement_windows > 0) evaluate(t, engine_.values());
+  if (r.short_windows > 0 || r.displacement_windows > 0) {
+    const auto v = engine_.values();
+    std::copy(v.begin(), v.end(), ext_.begin());
+    if (spectral_ && r.short_windows > 0) {
+      spectral_->compute(engine_, speed_ ? speed_() : engine_.shaft_speed_hz(),
+                         std::isfinite(v[indicators::kAccRms]));
+      for (std::size_t i = 0; i < spectral_->size(); ++i) ext_[v.size() + i] = spectral_->value(i);
+    }
+    evaluate(t, ext_);
+  }
 }
 
 void ChannelMonitor::evaluate(double t_s, std::span<const double> values) {

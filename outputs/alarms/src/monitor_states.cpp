@@ -25,7 +25,7 @@ void ChannelMonitor::setup_learned(const indicators::IndicatorSettings& /*ind*/,
   if (cfg_.states) {
     state_.emplace(*cfg_.states);
     if (cfg_.states->process_indicator) {
-      const auto& names = engine_.names();
+      const auto& names = names_;
       const auto it = std::find(names.begin(), names.end(), *cfg_.states->process_indicator);
       if (it == names.end()) {
         throw std::invalid_argument("states.process_indicator: unknown indicator '" +

@@ -340,7 +340,7 @@ class MonitoringPublisher final : public outputs::Publisher {
     e.set_name("speed_hz");
     e.value = m.engine().shaft_speed_hz();
     events_->publish(e);
-    const auto v = m.engine().values();
+    const auto v = m.values();
     const std::vector<std::size_t> fallback = {indicators::kVelocityRms};
     const auto& idx = ch.captures ? ch.captures->indicators() : fallback;
     for (const std::size_t i : idx) {
@@ -362,6 +362,7 @@ class MonitoringPublisher final : public outputs::Publisher {
     e.health = ch.monitor->is_health(t.alarm) ? 1 : 0;
     e.sample_index = t.alarm == kStalled ? -1 : std::llround(t.t_s * ch.fs_hz);
     e.set_name(ch.monitor->alarm_names()[t.alarm]);
+    e.value = t.frequency_hz;  // spectral alarms: the band's highest line; NaN otherwise
     if (t.to > t.from && e.health == 0) publish_capture_info(ch, e.sample_index);
     events_->publish(e);
     if (events_published_) events_published_->Increment();
@@ -427,11 +428,11 @@ class MonitoringPublisher final : public outputs::Publisher {
     const std::uint64_t windows = c.short_windows + c.displacement_windows;
     if (windows != ch.last_windows) {
       ch.last_windows = windows;
-      const auto v = ch.monitor->engine().values();
+      const auto v = ch.monitor->values();
       const auto base = ch.monitor->baselines();
       for (std::size_t i = 0; i < ch.indicator.size(); ++i) {
         ch.indicator[i]->Set(v[i]);
-        ch.baseline[i]->Set(base[i]);
+        ch.baseline[i]->Set(i < base.size() ? base[i] : std::nan(""));
       }
       if (ch.running) ch.running->Set(ch.monitor->running() ? 1 : 0);
       if (ch.shaft_speed) ch.shaft_speed->Set(ch.monitor->engine().shaft_speed_hz());
@@ -480,8 +481,14 @@ class MonitoringPublisher final : public outputs::Publisher {
     for (const auto& t : m.transitions()) {
       const auto& name = m.alarm_names()[t.alarm];
       if (t.to > t.from) {
-        spdlog::warn("alarm channel={} alarm={} from={} to={} value={} state={}", ch.name, name,
-                     to_string(t.from), to_string(t.to), t.value, m.state_name());
+        if (std::isfinite(t.frequency_hz)) {
+          spdlog::warn("alarm channel={} alarm={} from={} to={} value={} frequency_hz={} state={}",
+                       ch.name, name, to_string(t.from), to_string(t.to), t.value, t.frequency_hz,
+                       m.state_name());
+        } else {
+          spdlog::warn("alarm channel={} alarm={} from={} to={} value={} state={}", ch.name, name,
+                       to_string(t.from), to_string(t.to), t.value, m.state_name());
+        }
       } else {
         spdlog::info("alarm channel={} alarm={} from={} to={} value={} state={}", ch.name, name,
                      to_string(t.from), to_string(t.to), t.value, m.state_name());
@@ -501,6 +508,9 @@ class MonitoringPublisher final : public outputs::Publisher {
         }
         if (t.to != Level::normal) {
           auto e = event(ch, t.alarm, t.to, t.value);
+          if (std::isfinite(t.frequency_hz)) {
+            e.annotations["frequency_hz"] = std::to_string(t.frequency_hz);
+          }
           e.starts_at = now;
           e.ends_at = now + std::chrono::duration_cast<SysClock::duration>(
                                 std::chrono::duration<double>(4 * cfg_.webhook->resend_period_s));

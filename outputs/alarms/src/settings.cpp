@@ -125,10 +125,16 @@ const Schema<AlarmsSettings>& AlarmsSettings::schema() {
                {.doc = "Operating states (speed and process-value ranges, minimum dwell)."})
         .field("baselines", &AlarmsSettings::baselines,
                {.doc = "Learning period and persistence of learned baselines."})
+        .field("spectral", &AlarmsSettings::spectral,
+               {.doc = "Spectral alarms: highest line of a band (Hz or orders) of a spectrum."})
         .check([](const AlarmsSettings& v, const YAML::Node& n, const Context& c) {
           for (const auto& r : v.rules) {
             if (r.learned && !v.states)
               c.error(n, "rule '" + r.indicator + "' has learned levels but alarms.states is missing");
+          }
+          for (const auto& b : v.spectral) {
+            if (b.learned && !v.states)
+              c.error(n, "spectral band '" + b.name + "' has learned levels but alarms.states is missing");
           }
         });
     return a;

@@ -588,6 +588,15 @@ double ChannelEngine::displacement_rate_hz() const {
 std::size_t ChannelEngine::displacement_window_samples() const {
   return impl_->nd;
 }
+double ChannelEngine::spectrum_amplitude(std::size_t k) const {
+  return k < impl_->spec.size() ? 2.0 * std::abs(impl_->spec[k]) / impl_->hann_sum : kNaN;
+}
+std::size_t ChannelEngine::spectrum_bins() const {
+  return impl_->spec.size();
+}
+double ChannelEngine::spectrum_bin_hz() const {
+  return impl_->fs / static_cast<double>(impl_->n);
+}
 std::span<const double> ChannelEngine::envelope_spectrum() const {
   return impl_->env_amp;
 }

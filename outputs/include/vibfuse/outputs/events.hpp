@@ -55,7 +55,9 @@ struct Event {
   std::uint8_t health = 0;        ///< kAlarm: 1 when it is a sensor-health alarm
   std::uint8_t reserved[7] = {};  ///< zero; keeps the layout explicit
   std::array<char, 40> name{};    ///< kAlarm: alarm name (NUL-terminated, truncated)
-  double value = 0.0;             ///< kCaptureInfo: the value named by `name`
+  /// kCaptureInfo: the value named by `name`; kAlarm: the frequency of a spectral alarm's highest
+  /// line, Hz (NaN for other alarms).
+  double value = 0.0;
 
   void set_name(std::string_view n) noexcept {
     name.fill('\0');

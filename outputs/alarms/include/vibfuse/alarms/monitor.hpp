@@ -5,6 +5,8 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
+#include <optional>
 #include <span>
 #include <string>
 #include <utility>
@@ -13,6 +15,7 @@
 #include "vibfuse/alarms/baseline.hpp"
 #include "vibfuse/alarms/operating_state.hpp"
 #include "vibfuse/alarms/settings.hpp"
+#include "vibfuse/alarms/spectral.hpp"
 #include "vibfuse/alarms/state_machine.hpp"
 #include "vibfuse/indicators/engine.hpp"
 #include "vibfuse/outputs/publisher.hpp"
@@ -37,6 +40,8 @@ struct Transition {
   Level to = Level::normal;
   double value = 0.0;  ///< the value that caused it (NaN when inhibited or acknowledged)
   double t_s = 0.0;
+  /// A spectral alarm: the frequency of the band's highest line when it changed, Hz (else NaN).
+  double frequency_hz = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Counters of one monitor. Plain data.
@@ -109,7 +114,7 @@ class ChannelMonitor {
     return kHealthCount + learned_[li].rule;
   }
   [[nodiscard]] const std::string& learned_indicator(std::size_t li) const {
-    return engine_.names()[rule_indicator_[learned_[li].rule]];
+    return names_[rule_indicator_[learned_[li].rule]];
   }
   [[nodiscard]] const BaselineLearner& learner(std::size_t li, std::size_t state) const {
     return learned_[li].per_state[state];
@@ -127,7 +132,12 @@ class ChannelMonitor {
   [[nodiscard]] bool suppressed() const { return suppressed_; }
   [[nodiscard]] std::span<const double> baselines() const { return baselines_; }
   [[nodiscard]] const indicators::ChannelEngine& engine() const { return engine_; }
-  [[nodiscard]] const std::vector<std::string>& indicator_names() const { return engine_.names(); }
+  /// The engine's indicators, then one value per spectral band (spectral_<band>_<unit>).
+  [[nodiscard]] const std::vector<std::string>& indicator_names() const { return names_; }
+  /// Latest values, same order as indicator_names().
+  [[nodiscard]] std::span<const double> values() const { return ext_; }
+  /// The spectral bands; nullptr without alarms.spectral.
+  [[nodiscard]] const SpectralBands* spectral() const { return spectral_ ? &*spectral_ : nullptr; }
   [[nodiscard]] const MonitorCounters& counters() const { return counters_; }
 
  private:
@@ -159,6 +169,10 @@ class ChannelMonitor {
   std::vector<AlarmStateMachine> rules_;
   std::vector<std::size_t> rule_indicator_;  // index into the engine's values
   std::vector<bool> has_levels_;             // per rule: thresholds in effect (else waiting)
+  std::vector<std::string> names_;           // engine names + spectral values
+  std::vector<double> ext_;                  // engine values + spectral values
+  std::optional<SpectralBands> spectral_;
+  std::vector<std::size_t> rule_spectral_;   // per rule: spectral band or npos
   std::vector<std::size_t> rule_learned_;    // per rule: index into learned_ or npos
   std::optional<OperatingStateMachine> state_;
   std::optional<std::size_t> process_indicator_;

@@ -8,6 +8,7 @@
 #include "vibfuse/alarms/baseline.hpp"
 #include "vibfuse/alarms/capture_triggers.hpp"
 #include "vibfuse/alarms/operating_state.hpp"
+#include "vibfuse/alarms/spectral.hpp"
 #include "vibfuse/alarms/state_machine.hpp"
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/indicators/settings.hpp"
@@ -81,6 +82,8 @@ struct AlarmsSettings {
   /// Operating states of the machine; rules with `learned` learn one baseline per state.
   std::optional<StatesSettings> states;
   BaselineSettings baselines;
+  /// Spectral alarms: the highest line of a band (Hz or orders) of a spectrum.
+  std::vector<SpectralBandSettings> spectral;
   static const config::Schema<AlarmsSettings>& schema();
 };
 

@@ -78,6 +78,11 @@ class ChannelEngine {
   /// empty when envelope analysis is off. Bin k is at k * envelope_bin_hz().
   [[nodiscard]] std::span<const double> envelope_spectrum() const;
   [[nodiscard]] double envelope_bin_hz() const;
+  /// Sine amplitude (m/s^2, Hann amplitude-corrected) of acceleration bin k of the latest short
+  /// window, k in [0, spectrum_bins()); bin k is at k * spectrum_bin_hz(). For spectral alarms.
+  [[nodiscard]] double spectrum_amplitude(std::size_t k) const;
+  [[nodiscard]] std::size_t spectrum_bins() const;
+  [[nodiscard]] double spectrum_bin_hz() const;
   /// Bearing defect frequencies in use (all zero without a bearing); from geometry with
   /// speed_search they follow the latest window's measured speed (NaN when it was not found).
   [[nodiscard]] const DefectFrequencies& defect_frequencies() const;
