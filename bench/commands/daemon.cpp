@@ -70,7 +70,8 @@ class LatencyProbe final : public outputs::Publisher {
 };
 
 std::string make_config(int channels, double rate_hz, double seconds, const std::string& speed,
-                        bool monitoring, bool stream, int publisher_queue) {
+                        bool monitoring, bool stream, int publisher_queue,
+                        const std::string& monitoring_settings) {
   const int ratio = 128;
   std::string s = "sources:\n";
   // One source per 8 channels, like a gateway with several DAQ modules.
@@ -108,7 +109,7 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   if (monitoring) {
     s +=
         "    - {name: monitor, type: monitoring, queue_blocks: " + std::to_string(publisher_queue) +
-        ", settings: {}}\n";
+        ", settings: " + monitoring_settings + "}\n";
   }
   if (stream) {
     s += "    - {name: waveforms, type: stream, queue_blocks: " + std::to_string(publisher_queue) +
@@ -178,6 +179,9 @@ int run(const std::vector<std::string>& args) {
   std::string dump;
   int publisher_queue = 1024;
   int live_clients = 0;
+  // The monitoring publisher's settings as one YAML flow mapping (default: the example's {}),
+  // e.g. to measure operating states, learned baselines and spectral alarms (bench/RESULTS.md).
+  std::string monitoring_settings = "{}";
   for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
     if (args[i] == "--channels")
       channels = std::stoi(args[i + 1]);
@@ -193,6 +197,8 @@ int run(const std::vector<std::string>& args) {
       dump = args[i + 1];
     else if (args[i] == "--publisher-queue")
       publisher_queue = std::stoi(args[i + 1]);
+    else if (args[i] == "--monitoring-settings")
+      monitoring_settings = args[i + 1];
     else if (args[i] == "--live-clients")
       live_clients = std::stoi(args[i + 1]);
     else {
@@ -207,7 +213,8 @@ int run(const std::vector<std::string>& args) {
     std::fprintf(stderr,
                  "usage: vibfuse-bench daemon [--channels N] [--rate HZ] [--seconds S] "
                  "[--speed realtime|max] [--publishers probe|full|monitoring|stream] "
-                 "[--publisher-queue BLOCKS] [--dump CSV] [--live-clients N (with stream)]\n");
+                 "[--publisher-queue BLOCKS] [--dump CSV] [--live-clients N (with stream)] "
+                 "[--monitoring-settings YAML]\n");
     return 2;
   }
   daemon::PluginRegistries reg;
@@ -226,7 +233,8 @@ int run(const std::vector<std::string>& args) {
 
   config::Diagnostics diag("bench");
   const YAML::Node root = config::load_string(
-      make_config(channels, rate, seconds, speed, monitoring, stream, publisher_queue), diag);
+      make_config(channels, rate, seconds, speed, monitoring, stream, publisher_queue,
+                  monitoring_settings), diag);
   auto cfg = daemon::load_config(root, diag, reg);
   if (!cfg) {
     std::fprintf(stderr, "%s", diag.to_string().c_str());

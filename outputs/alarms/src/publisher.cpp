@@ -1,3 +1,7 @@
+// The monitoring publisher's thread loop: setup of every channel's monitor and series, blocks in,
+// transitions out (log, bus, webhook), operator commands in. Over 400 lines because it is the
+// one place that wires all of them; the parts with their own state live elsewhere
+// (states_support.cpp: states and baselines; monitor*.cpp: judging; webhook.cpp: delivery).
 #include "vibfuse/alarms/publisher.hpp"
 
 #include <prometheus/counter.h>

@@ -1,3 +1,7 @@
+// The recorder: continuous WAV rotation and retention, the pre-trigger rings and event captures
+// with their sidecars, and the publisher loop. Over 400 lines because the capture state machine
+// (ring, pending trigger, running capture) is one piece that does not split cleanly; settings,
+// the capture routes (captures.cpp), the sidecar (sidecar.cpp) and WAV I/O (wav.cpp) are apart.
 #include "vibfuse/recorder/recorder.hpp"
 
 #include "vibfuse/web/adopt.hpp"
