@@ -232,9 +232,10 @@ int run(const std::vector<std::string>& args) {
   LatencyProbe::delays().assign(static_cast<std::size_t>(blocks_expected * 1.5 + 1024), {});
 
   config::Diagnostics diag("bench");
-  const YAML::Node root = config::load_string(
-      make_config(channels, rate, seconds, speed, monitoring, stream, publisher_queue,
-                  monitoring_settings), diag);
+  const YAML::Node root =
+      config::load_string(make_config(channels, rate, seconds, speed, monitoring, stream,
+                                      publisher_queue, monitoring_settings),
+                          diag);
   auto cfg = daemon::load_config(root, diag, reg);
   if (!cfg) {
     std::fprintf(stderr, "%s", diag.to_string().c_str());

@@ -341,9 +341,7 @@ TEST_F(BaselineFile, RoundTripRestoresLevelsAndRefusesChangedRanges) {
 }
 
 TEST_F(BaselineFile, CorruptForeignAndFutureFilesAreRefusedWithAReason) {
-  auto write = [&](const std::string& body) {
-    std::ofstream(path, std::ios::trunc) << body;
-  };
+  auto write = [&](const std::string& body) { std::ofstream(path, std::ios::trunc) << body; };
   EXPECT_EQ(load_baselines(path).status, BaselineLoad::kMissing);
   write("{\"format\": \"vibfuse-baselines\", \"version\": 1, \"channels\": {\"p\": [{\"indic");
   auto r = load_baselines(path);

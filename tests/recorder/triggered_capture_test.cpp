@@ -161,7 +161,8 @@ TEST_F(TriggeredCapture, EveryKindWritesExactlyItsWindowAndASidecar) {
     const double trig_s = j["trigger"]["time_unix_s"];
     EXPECT_GT(first_s, 1.6e9);
     EXPECT_NEAR(trig_s - first_s, 0.2, 1e-6);
-    EXPECT_EQ(std::string(j["first_time"]).size(), std::string("2026-12-17T02:57:32.123456789Z").size());
+    EXPECT_EQ(std::string(j["first_time"]).size(),
+              std::string("2026-12-17T02:57:32.123456789Z").size());
     EXPECT_EQ(j["state"], "full_load");
     EXPECT_EQ(j["speed_hz"], 24.5);
     const std::int64_t facts_at = k.at < 0 ? k.trigger - 250 : k.at;

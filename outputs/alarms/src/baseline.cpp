@@ -110,7 +110,8 @@ AlarmLevels iso_20816_levels(double baseline, const ZoneBoundaries& z,
 
 AlarmLevels learned_levels(const LearnedSettings& s, const std::optional<ZoneBoundaries>& z,
                            const BaselineLearner& b, AlarmLevels timing) {
-  if (s.method == "iso_20816" && z) return iso_20816_levels(b.median(), *z, s.danger_factor, timing);
+  if (s.method == "iso_20816" && z)
+    return iso_20816_levels(b.median(), *z, s.danger_factor, timing);
   AlarmLevels l = timing;
   const double spread = std::max(b.spread(), s.min_spread_fraction * std::abs(b.median()));
   l.alert = b.median() + s.alert_spreads * spread;

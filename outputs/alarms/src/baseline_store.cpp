@@ -20,9 +20,9 @@ constexpr const char* kFormat = "vibfuse-baselines";
 constexpr std::uintmax_t kMaxFileBytes = 256ULL << 20;
 
 json to_json(const BaselineRecord& r) {
-  return json{{"indicator", r.indicator}, {"state", r.state},     {"fingerprint", r.fingerprint},
-              {"learned_s", r.learned_s}, {"done", r.done},       {"median", r.median},
-              {"spread", r.spread},       {"seen", r.seen},       {"stride", r.stride},
+  return json{{"indicator", r.indicator}, {"state", r.state}, {"fingerprint", r.fingerprint},
+              {"learned_s", r.learned_s}, {"done", r.done},   {"median", r.median},
+              {"spread", r.spread},       {"seen", r.seen},   {"stride", r.stride},
               {"samples", r.samples}};
 }
 

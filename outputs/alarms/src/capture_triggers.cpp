@@ -28,7 +28,8 @@ CaptureTriggers::CaptureTriggers(CaptureTriggerSettings s, const std::vector<std
     : cfg_(std::move(s)) {
   for (const auto& want : cfg_.indicators) {
     const auto it = std::find(names.begin(), names.end(), want);
-    if (it == names.end()) throw std::invalid_argument("captures.indicators: unknown '" + want + "'");
+    if (it == names.end())
+      throw std::invalid_argument("captures.indicators: unknown '" + want + "'");
     idx_.push_back(static_cast<std::size_t>(it - names.begin()));
   }
   ref_.assign(idx_.size(), std::nan(""));

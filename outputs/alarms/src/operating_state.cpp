@@ -76,12 +76,11 @@ const Schema<StateSettings>& StateSettings::schema() {
 const Schema<StatesSettings>& StatesSettings::schema() {
   static const Schema<StatesSettings> s = [] {
     Schema<StatesSettings> st("states");
-    st.field("list", &StatesSettings::list,
-             {.doc = "Named states; the first whose ranges match is the candidate.",
-              .required = true})
+    st.field(
+          "list", &StatesSettings::list,
+          {.doc = "Named states; the first whose ranges match is the candidate.", .required = true})
         .field("min_dwell_s", &StatesSettings::min_dwell_s,
-               {.doc = "A candidate must hold this long before the state changes, s.",
-                .min = 0.0})
+               {.doc = "A candidate must hold this long before the state changes, s.", .min = 0.0})
         .field("settle_s", &StatesSettings::settle_s,
                {.doc = "Learnt levels are judged and learnt only this long after a change, s.",
                 .min = 0.0})

@@ -23,8 +23,8 @@
 
 #include "vibfuse/alarms/monitor.hpp"
 #include "vibfuse/alarms/settings.hpp"
-#include "vibfuse/alarms/webhook.hpp"
 #include "vibfuse/alarms/states_support.hpp"
+#include "vibfuse/alarms/webhook.hpp"
 
 namespace vibfuse::alarms {
 

@@ -130,11 +130,13 @@ const Schema<AlarmsSettings>& AlarmsSettings::schema() {
         .check([](const AlarmsSettings& v, const YAML::Node& n, const Context& c) {
           for (const auto& r : v.rules) {
             if (r.learned && !v.states)
-              c.error(n, "rule '" + r.indicator + "' has learned levels but alarms.states is missing");
+              c.error(n,
+                      "rule '" + r.indicator + "' has learned levels but alarms.states is missing");
           }
           for (const auto& b : v.spectral) {
             if (b.learned && !v.states)
-              c.error(n, "spectral band '" + b.name + "' has learned levels but alarms.states is missing");
+              c.error(n, "spectral band '" + b.name +
+                             "' has learned levels but alarms.states is missing");
           }
         });
     return a;
@@ -177,8 +179,9 @@ const Schema<MonitoringSettings>& MonitoringSettings::schema() {
     m.field("indicators", &MonitoringSettings::indicators, {.doc = "Indicator settings."})
         .field("alarms", &MonitoringSettings::alarms, {.doc = "Alarm settings."})
         .field("webhook", &MonitoringSettings::webhook, {.doc = "Optional alert webhook."})
-        .field("captures", &MonitoringSettings::captures,
-               {.doc = "Captures asked of the recorder: interval, state change, indicator change."});
+        .field(
+            "captures", &MonitoringSettings::captures,
+            {.doc = "Captures asked of the recorder: interval, state change, indicator change."});
     return m;
   }();
   return s;

@@ -21,9 +21,9 @@ std::string SpectralBandSettings::value_name() const {
 const Schema<SpectralBandSettings>& SpectralBandSettings::schema() {
   static const Schema<SpectralBandSettings> s = [] {
     Schema<SpectralBandSettings> b("spectral band");
-    b.field("name", &SpectralBandSettings::name,
-            {.doc = "Band name ([a-z0-9_]); the alarm is spectral_<name>_<unit>.",
-             .required = true})
+    b.field(
+         "name", &SpectralBandSettings::name,
+         {.doc = "Band name ([a-z0-9_]); the alarm is spectral_<name>_<unit>.", .required = true})
         .field("low_hz", &SpectralBandSettings::low_hz, {.doc = "Low edge, Hz.", .min = 0.0})
         .field("high_hz", &SpectralBandSettings::high_hz,
                {.doc = "High edge, Hz.", .positive = true})
@@ -36,8 +36,7 @@ const Schema<SpectralBandSettings>& SpectralBandSettings::schema() {
                 .choices = {"acceleration", "velocity", "envelope"}})
         .field("alert", &SpectralBandSettings::alert,
                {.doc = "Alert level (sine amplitude of the highest line).", .positive = true})
-        .field("danger", &SpectralBandSettings::danger,
-               {.doc = "Danger level.", .positive = true})
+        .field("danger", &SpectralBandSettings::danger, {.doc = "Danger level.", .positive = true})
         .field("learned", &SpectralBandSettings::learned,
                {.doc = "Levels from this band's baseline per operating state."})
         .field("hysteresis", &SpectralBandSettings::hysteresis,

@@ -55,7 +55,8 @@ void StatesSupport::add_channel(const std::string& name, const prometheus::Label
     }
     for (std::size_t li = 0; li < m->learned_count(); ++li) {
       for (std::size_t s = 0; s < st->count(); ++s) {
-        const auto l = with(with(base, "indicator", m->learned_indicator(li)), "state", st->name(s));
+        const auto l =
+            with(with(base, "indicator", m->learned_indicator(li)), "state", st->name(s));
         c.baseline.push_back(&f_base_->Add(l));
         c.progress.push_back(&f_progress_->Add(l));
         c.spread.push_back(&f_spread_->Add(l));
@@ -97,7 +98,12 @@ bool StatesSupport::after_window(std::size_t i, bool levels_changed) {
                  c.m->engine().shaft_speed_hz());
   }
   if (levels_changed) dirty_ = true;
-  if (c.m->learned_count() > 0) dirty_ = true;  // learning: the reservoirs move every window
+  // Still learning in this state: its reservoir moved. A finished set is not rewritten.
+  const std::size_t st = c.m->states()->state();
+  for (std::size_t li = 0; li < c.m->learned_count() && st != OperatingStateMachine::kUnknown;
+       ++li) {
+    if (!c.m->learner(li, st).done()) dirty_ = true;
+  }
   refresh(c);
   return changed;
 }
@@ -130,9 +136,10 @@ void StatesSupport::load() {
     if (it == got.data.channels.end()) continue;
     const std::size_t taken = c.m->restore_baselines(it->second);
     if (taken < it->second.size()) {
-      spdlog::warn("baselines: channel {}: {} of {} stored baselines did not match the config "
-                   "(state ranges or rules changed); those are relearnt",
-                   c.name, it->second.size() - taken, it->second.size());
+      spdlog::warn(
+          "baselines: channel {}: {} of {} stored baselines did not match the config "
+          "(state ranges or rules changed); those are relearnt",
+          c.name, it->second.size() - taken, it->second.size());
     }
     refresh(c);
   }

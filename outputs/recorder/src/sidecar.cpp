@@ -21,7 +21,9 @@ std::string rfc3339_ns(std::int64_t ns) {
   return buf;
 }
 // JSON has no NaN: an unknown value is null.
-nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+nlohmann::json number(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
+}
 }  // namespace
 
 void CaptureFacts::apply(const outputs::Event& e) {

@@ -65,7 +65,7 @@ Reply ack_reply(const RouteView& v, const Request& r) {
 
 Reply command_reply(const RouteView& v, const Request& r, outputs::EventKind kind) {
   const bool ack = kind == outputs::EventKind::kAcknowledge;
-  const char* what = ack                                        ? "acknowledging"
+  const char* what = ack                                    ? "acknowledging"
                      : kind == outputs::EventKind::kRelearn ? "relearning baselines"
                                                             : "requesting a capture";
   if (v.token.empty()) {
@@ -75,8 +75,8 @@ Reply command_reply(const RouteView& v, const Request& r, outputs::EventKind kin
   const std::string_view auth = r.authorization;
   if (auth.size() <= kBearer.size() || auth.substr(0, kBearer.size()) != kBearer ||
       !token_matches(auth.substr(kBearer.size()), v.token)) {
-    auto e = json_error(401, std::string(what) + " needs Authorization: Bearer <token>",
-                        "unauthorized");
+    auto e =
+        json_error(401, std::string(what) + " needs Authorization: Bearer <token>", "unauthorized");
     e.headers.emplace_back("WWW-Authenticate", "Bearer realm=\"vibfuse\"");
     return e;
   }
@@ -118,9 +118,8 @@ Reply command_reply(const RouteView& v, const Request& r, outputs::EventKind kin
                          ? "the monitoring publisher forgets the learned baselines and relearns"
                          : "the recorder captures the channel from its next sample (GET "
                            "/api/v1/captures lists it when written)";
-  return json_reply("{\"status\":\"accepted\",\"channel\":" + which + ",\"note\":\"" + note +
-                        "\"}\n",
-                    202);
+  return json_reply(
+      "{\"status\":\"accepted\",\"channel\":" + which + ",\"note\":\"" + note + "\"}\n", 202);
 }
 
 Reply route(const RouteView& v, const Request& r) {

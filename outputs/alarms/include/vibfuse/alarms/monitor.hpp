@@ -99,9 +99,7 @@ class ChannelMonitor {
   /// Replaces where the process value is read (default: states.process_indicator, or NaN).
   void set_process_source(ProcessSource s) { process_ = std::move(s); }
   /// The operating-state machine; nullptr without alarms.states.
-  [[nodiscard]] const OperatingStateMachine* states() const {
-    return state_ ? &*state_ : nullptr;
-  }
+  [[nodiscard]] const OperatingStateMachine* states() const { return state_ ? &*state_ : nullptr; }
   /// Name of the current operating state ("unknown" without states).
   [[nodiscard]] const std::string& state_name() const;
   /// True once after each state change, thresholds change or baseline completion (then
@@ -172,8 +170,8 @@ class ChannelMonitor {
   std::vector<std::string> names_;           // engine names + spectral values
   std::vector<double> ext_;                  // engine values + spectral values
   std::optional<SpectralBands> spectral_;
-  std::vector<std::size_t> rule_spectral_;   // per rule: spectral band or npos
-  std::vector<std::size_t> rule_learned_;    // per rule: index into learned_ or npos
+  std::vector<std::size_t> rule_spectral_;  // per rule: spectral band or npos
+  std::vector<std::size_t> rule_learned_;   // per rule: index into learned_ or npos
   std::optional<OperatingStateMachine> state_;
   std::optional<std::size_t> process_indicator_;
   SpeedSource speed_;

@@ -45,10 +45,10 @@ class StatesSupport {
   struct Channel {
     std::string name;
     ChannelMonitor* m = nullptr;
-    std::vector<prometheus::Gauge*> state;        // per state, then "unknown"
-    std::vector<prometheus::Gauge*> baseline;     // per learned rule x state
-    std::vector<prometheus::Gauge*> progress;     // per learned rule x state
-    std::vector<prometheus::Gauge*> spread;       // per learned rule x state
+    std::vector<prometheus::Gauge*> state;     // per state, then "unknown"
+    std::vector<prometheus::Gauge*> baseline;  // per learned rule x state
+    std::vector<prometheus::Gauge*> progress;  // per learned rule x state
+    std::vector<prometheus::Gauge*> spread;    // per learned rule x state
     std::size_t shown_state = static_cast<std::size_t>(-2);
   };
   void refresh(Channel& c);
