@@ -1,6 +1,7 @@
-# vibfuse-microbench: Google Benchmark micro-benchmarks of the fusion core.
-add_executable(vibfuse-microbench fusion_bench.cpp)
-target_link_libraries(vibfuse-microbench PRIVATE vibfuse::fusion benchmark::benchmark
-                      vibfuse::warnings)
+# vibfuse-microbench: Google Benchmark micro-benchmarks of the fusion core and of one channel's
+# monitoring.
+add_executable(vibfuse-microbench fusion_bench.cpp monitor_bench.cpp)
+target_link_libraries(vibfuse-microbench PRIVATE vibfuse::fusion vibfuse::alarms vibfuse::scenarios
+                      benchmark::benchmark vibfuse::warnings)
 set_target_properties(vibfuse-microbench PROPERTIES RUNTIME_OUTPUT_DIRECTORY
                                                     ${CMAKE_BINARY_DIR}/bin)

@@ -99,7 +99,8 @@ bool StatesSupport::after_window(std::size_t i, bool levels_changed) {
   }
   if (levels_changed) dirty_ = true;
   // Still learning in this state: its reservoir moved. A finished set is not rewritten.
-  const std::size_t st = c.m->states()->state();
+  const OperatingStateMachine* machine = c.m->states();
+  const std::size_t st = machine != nullptr ? machine->state() : OperatingStateMachine::kUnknown;
   for (std::size_t li = 0; li < c.m->learned_count() && st != OperatingStateMachine::kUnknown;
        ++li) {
     if (!c.m->learner(li, st).done()) dirty_ = true;
