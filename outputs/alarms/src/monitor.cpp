@@ -174,7 +174,7 @@ void ChannelMonitor::on_block(const outputs::FusedBlock& b, double now_s) {
 }
 
 void ChannelMonitor::evaluate(double t_s, std::span<const double> values) {
-  const double run_v = values[running_indicator_];
+  const double run_v = running_indicator_ < values.size() ? values[running_indicator_] : kNaN;
   if (std::isfinite(run_v)) {
     if (running_by_indicator_ && run_v < kRunningHysteresis * cfg_.running.threshold) {
       running_by_indicator_ = false;
@@ -198,12 +198,10 @@ void ChannelMonitor::evaluate(double t_s, std::span<const double> values) {
       rules_[i].restart_timers();  // the state is changing: its windows prove nothing
       continue;
     }
-    const bool changed =
-        inhibited ? rules_[i].inhibit() : rules_[i].update(t_s, values[rule_indicator_[i]]);
-    if (changed) {
-      record(kHealthCount + i, before, rules_[i].state(),
-             inhibited ? kNaN : values[rule_indicator_[i]], t_s);
-    }
+    // A caller's value list may stop before the spectral values: those then judge nothing.
+    const double v = rule_indicator_[i] < values.size() ? values[rule_indicator_[i]] : kNaN;
+    const bool changed = inhibited ? rules_[i].inhibit() : rules_[i].update(t_s, v);
+    if (changed) record(kHealthCount + i, before, rules_[i].state(), inhibited ? kNaN : v, t_s);
   }
   if (state_) learn(t_s, values);
   // Baselines learn only what a healthy running machine looks like.
