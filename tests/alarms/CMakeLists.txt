@@ -32,3 +32,8 @@ vibfuse_add_test(alarm_spectral_test
   SOURCES spectral_test.cpp
   DEPS vibfuse::alarms
   LABELS alarms)
+# The monitoring publisher on its thread with states, baselines, capture requests and relearn.
+vibfuse_add_test(monitoring_publisher_states_test
+  SOURCES publisher_states_test.cpp
+  DEPS vibfuse::alarms prometheus-cpp::core Boost::boost Threads::Threads
+  LABELS alarms)
