@@ -3,6 +3,7 @@
 // For operating states and learned baselines (docs/alarms.md). Allocation happens in make().
 
 #include <cmath>
+#include <complex>
 #include <memory>
 #include <numbers>
 #include <stdexcept>
@@ -35,6 +36,7 @@ class MineLoads final : public Scenario {
         "mine with a VFD pinion alternating full/half load and a 2x line growing at full load";
     if (spec.duration_s <= 0) info_.duration_s = 1200.0;
     scale_ = spec.signal_scale;
+    warp_ = std::tan(std::numbers::pi * info_.quartz_corner_hz / info_.fs2_hz);
   }
   const ScenarioInfo& info() const override { return info_; }
   std::int64_t position() const override { return base_->position(); }
@@ -51,15 +53,21 @@ class MineLoads final : public Scenario {
       const double a1 = mine_loads::kHalfAmp + load * (mine_loads::kFullAmp - mine_loads::kHalfAmp);
       // The fault grows with the time spent at full load after kFaultStartS.
       const double fault = mine_loads::fault_amplitude(t);
-      const double v =
-          scale_ * (one_.add(f1, a1, dt) + two_.add(2.0 * f1, load >= 1.0 ? fault : 0.0, dt));
+      const double a2 = load >= 1.0 ? fault : 0.0;
+      const double v = scale_ * (one_.add(f1, a1, dt) + two_.add(2.0 * f1, a2, dt));
       x2[i] += v;
       if (!sig.empty()) sig[i] += v;
       const std::int64_t k = k0 + static_cast<std::int64_t>(i);
-      // The quartz sees the low lines unfiltered (they are far below its corner).
+      // The quartz sees the lines through its bandwidth limit: the steady-state response of the
+      // same 2nd-order Butterworth (bilinear, pre-warped) that `mine` applies, at each line's
+      // current frequency (the speed changes slowly against the line's period).
       if (out.n_x1 > 0 && k % info_.ratio == 0) {
         const auto j = static_cast<std::size_t>(k / info_.ratio - out.first_k1);
-        if (j < out.n_x1) x1[j] += v;
+        if (j < out.n_x1) {
+          const auto h1 = quartz(f1), h2 = quartz(2.0 * f1);
+          x1[j] += scale_ * (a1 * std::abs(h1) * std::sin(kTwoPi * one_.phase + std::arg(h1)) +
+                             a2 * std::abs(h2) * std::sin(kTwoPi * two_.phase + std::arg(h2)));
+        }
       }
     }
     return out;
@@ -68,7 +76,15 @@ class MineLoads final : public Scenario {
  private:
   std::unique_ptr<Scenario> base_;
   ScenarioInfo info_;
+  /// Frequency response of the quartz's Butterworth low-pass at f: 1 / (1 - w^2 + j sqrt2 w),
+  /// w = tan(pi f / fs2) / tan(pi fc / fs2) (the bilinear map of the pre-warped prototype).
+  [[nodiscard]] std::complex<double> quartz(double f_hz) const {
+    if (warp_ <= 0) return {1.0, 0.0};
+    const double w = std::tan(std::numbers::pi * f_hz / info_.fs2_hz) / warp_;
+    return 1.0 / std::complex<double>(1.0 - w * w, std::numbers::sqrt2 * w);
+  }
   double scale_ = 1.0;
+  double warp_ = 0.0;
   Line one_, two_;
 };
 
