@@ -19,3 +19,21 @@ vibfuse_add_test(alarm_ack_e2e_test
   SOURCES ack_e2e_test.cpp
   DEPS vibfuse::alarms vibfuse::web prometheus-cpp::core Boost::boost Threads::Threads
   LABELS alarms)
+# Operating states, learned baselines (the mine-loads scenario through the monitor), persistence.
+vibfuse_add_test(alarm_states_test
+  SOURCES states_test.cpp
+  DEPS vibfuse::alarms vibfuse::scenarios
+  LABELS alarms)
+vibfuse_add_test(alarm_states_support_test
+  SOURCES states_support_test.cpp
+  DEPS vibfuse::alarms prometheus-cpp::core Boost::boost Threads::Threads
+  LABELS alarms)
+vibfuse_add_test(alarm_spectral_test
+  SOURCES spectral_test.cpp
+  DEPS vibfuse::alarms
+  LABELS alarms)
+# The monitoring publisher on its thread with states, baselines, capture requests and relearn.
+vibfuse_add_test(monitoring_publisher_states_test
+  SOURCES publisher_states_test.cpp
+  DEPS vibfuse::alarms prometheus-cpp::core Boost::boost Threads::Threads
+  LABELS alarms)

@@ -346,7 +346,8 @@ class MqttTest(unittest.TestCase):
                           [(a["alarm"], a["from"], a["to"]) for a in alarms])
         # Captures: the chunks reassemble to the recorder's file, sample for sample.
         events = os.path.join(self.tmp, "rec", "events")
-        files = sorted(os.listdir(events))
+        # The WAVs (each has a JSON sidecar beside it, docs/recorder.md, not sent as a capture).
+        files = sorted(f for f in os.listdir(events) if f.endswith(".wav"))
         self.assertTrue(files)
         chunks = {}
         for t, p in msgs:

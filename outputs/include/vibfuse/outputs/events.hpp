@@ -28,6 +28,17 @@ enum class EventKind : std::uint16_t {
   /// `path`, `sample_index` = its first sample, `trigger_index` / `trigger_time_ns`, `name` = the
   /// trigger reason (alarm, manual, threshold). The MQTT uplink sends it (docs/mqtt.md).
   kCaptureWritten = 4,
+  // 10..19: operating states, baselines and triggered captures (docs/alarms.md, recorder.md).
+  /// The monitoring publisher asks for a capture of `channel` at `sample_index`; `name` is the
+  /// trigger ("interval", "state_change", "indicator_change").
+  kCaptureRequest = 10,
+  /// One fact for the next capture's sidecar of `channel`, sent just before a kCaptureRequest or
+  /// kAlarm: `name` is "state=<name>" (value = state index), "speed_hz" or an indicator name,
+  /// `value` its value.
+  kCaptureInfo = 11,
+  /// An operator asked to forget the learned baselines of `channel` (kAllChannels: of every
+  /// channel); the monitoring publisher relearns them.
+  kRelearn = 12,
 };
 
 /// Event::channel of a command meant for every channel (kAcknowledge).
@@ -50,6 +61,9 @@ struct Event {
   /// kCaptureWritten: the file's path (NUL-terminated; empty when it did not fit: the uplink then
   /// counts the capture as not sent rather than open a truncated path).
   std::array<char, 176> path{};
+  /// kCaptureInfo: the value named by `name`; kAlarm: the frequency of a spectral alarm's highest
+  /// line, Hz (NaN for other alarms).
+  double value = 0.0;
 
   void set_name(std::string_view n) noexcept {
     name.fill('\0');

@@ -11,6 +11,7 @@
 
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/outputs/publisher.hpp"
+#include "vibfuse/recorder/sidecar.hpp"
 #include "vibfuse/recorder/trigger.hpp"
 #include "vibfuse/recorder/wav.hpp"
 #include "vibfuse/web/http.hpp"
@@ -60,6 +61,7 @@ struct RecorderStats {
   std::uint64_t triggers_lost = 0;      ///< overwritten on the event bus before they were read
   std::uint64_t write_errors = 0;
   std::uint64_t samples_lost = 0;
+  std::uint64_t sidecars_written = 0;
 };
 
 /// The recording engine, driven block by block and by events. Not thread-safe: one thread calls
