@@ -1,0 +1,8 @@
+# Order tracking: the pure computation (tacho decoding, computed order tracking, run-up /
+# coast-down capture; no threads, no I/O) as vibfuse::orders. The daemon's fusion thread runs the
+# tacho decoder; the `orders` publisher runs the rest (docs/orders.md).
+vibfuse_add_library(orders
+  SOURCES src/tacho.cpp src/tracker.cpp src/transient.cpp
+  PUBLIC_DEPS vibfuse::config nlohmann_json::nlohmann_json
+  PRIVATE_DEPS Eigen3::Eigen)
+target_compile_options(vibfuse_orders PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)
