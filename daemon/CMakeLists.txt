@@ -7,9 +7,9 @@ endif()
 
 vibfuse_add_library(engine
   SOURCES src/config.cpp src/builtin_plugins.cpp src/engine.cpp
-          src/daemon.cpp src/notify.cpp src/logging.cpp
+          src/daemon.cpp src/notify.cpp src/logging.cpp src/tacho_link.cpp
   PUBLIC_DEPS vibfuse::config vibfuse::fusion vibfuse::acquisition vibfuse::outputs
-              vibfuse::metrics vibfuse::web Threads::Threads spdlog::spdlog
+              vibfuse::metrics vibfuse::web vibfuse::orders Threads::Threads spdlog::spdlog
   PRIVATE_DEPS prometheus-cpp::core)
 target_compile_definitions(vibfuse_engine PRIVATE VIBFUSE_VERSION="${PROJECT_VERSION}")
 if(TARGET PkgConfig::SYSTEMD)
@@ -19,7 +19,8 @@ endif()
 
 # Plugin libraries registered in src/builtin_plugins.cpp, linked when they exist in this build.
 # Add a library's name here together with its line in builtin_plugins.cpp.
-set(vibfuse_plugin_libs source_simulated source_modbus source_can alarms stream recorder)
+set(vibfuse_plugin_libs source_simulated source_modbus source_can alarms stream recorder
+    orders_publisher)
 foreach(lib ${vibfuse_plugin_libs})
   if(TARGET vibfuse::${lib})
     string(TOUPPER ${lib} LIB)

@@ -29,6 +29,9 @@
 #ifdef VIBFUSE_HAVE_RECORDER
 #include "vibfuse/recorder/recorder.hpp"
 #endif
+#ifdef VIBFUSE_HAVE_ORDERS_PUBLISHER
+#include "vibfuse/orders/publisher.hpp"
+#endif
 
 namespace vibfuse::daemon {
 
@@ -54,6 +57,9 @@ void register_builtin_plugins(PluginRegistries& registries) {
 #endif
 #ifdef VIBFUSE_HAVE_RECORDER
   registries.publishers.push_back(recorder::recorder_publisher_descriptor());
+#endif
+#ifdef VIBFUSE_HAVE_ORDERS_PUBLISHER
+  registries.publishers.push_back(orders::orders_publisher_descriptor());
 #endif
   (void)registries;
 }

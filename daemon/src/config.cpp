@@ -43,7 +43,18 @@ const Schema<StreamConfig>& StreamConfig::schema() {
           .field("queue_blocks", &StreamConfig::queue_blocks,
                  {.doc = "Depth of the stream's ring to the fusion thread, blocks.",
                   .min = 2,
-                  .max = 65536});
+                  .max = 65536})
+          .field("kind", &StreamConfig::kind,
+                 {.doc = "`samples` (a sensor) or `pulses` (a tacho: pulse positions as sample "
+                         "indices at rate_hz; docs/orders.md).",
+                  .choices = {"samples", "pulses"}})
+          .field("tacho", &StreamConfig::tacho,
+                 {.doc = "kind pulses: pulses_per_rev and the pulse checks (docs/orders.md)."})
+          .check([](const StreamConfig& v, const YAML::Node& n, const Context& c) {
+            if (v.tacho && v.kind != "pulses") {
+              c.child("tacho").error(n["tacho"], "only for a stream of kind: pulses");
+            }
+          });
   return s;
 }
 
@@ -164,7 +175,10 @@ const Schema<ChannelConfig>& ChannelConfig::schema() {
           .field("max_low_delay_s", &ChannelConfig::max_low_delay_s,
                  {.doc = "How late a low-rate sample may arrive and still be paired, s.",
                   .max = 10,
-                  .positive = true});
+                  .positive = true})
+          .field("tacho", &ChannelConfig::tacho,
+                 {.doc = "The kind: pulses stream of this channel's shaft (order tracking, "
+                         "docs/orders.md); pulse positions on the high stream's clock."});
   return s;
 }
 
@@ -452,11 +466,27 @@ std::optional<DaemonConfig> load_config(const YAML::Node& root, config::Diagnost
         {{"high", hi}, {"low", lo}}};
     for (const auto& [key, s] : ends) {
       if (s == nullptr) continue;
+      if (s->kind != "samples") {
+        cc.child(key).error(at_key(n, key), "stream '" + s->name + "' is a pulse stream");
+      }
       auto [it, fresh] = used_by.emplace(s->name, ch.name);
       if (!fresh) {
         cc.child(key).error(
             at_key(n, key),
             "stream '" + s->name + "' is already used by channel '" + it->second + "'");
+      }
+    }
+    if (!ch.tacho.empty()) {
+      const StreamConfig* t = find_stream(ch.tacho);
+      if (t == nullptr || t->kind != "pulses") {
+        cc.child("tacho").error(at_key(n, "tacho"),
+                                "no stream of kind: pulses named '" + ch.tacho + "'");
+      } else if (hi != nullptr && t->rate_hz != hi->rate_hz) {
+        cc.child("tacho").error(at_key(n, "tacho"),
+                                "pulse stream '" + t->name + "' counts at " +
+                                    YAML::Node(t->rate_hz).Scalar() + " Hz, the high stream at " +
+                                    YAML::Node(hi->rate_hz).Scalar() +
+                                    " Hz; pulse positions must be on the high stream's clock");
       }
     }
     if (hi != nullptr && lo != nullptr && hi->rate_hz > 0 && lo->rate_hz > 0) {

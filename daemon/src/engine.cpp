@@ -75,6 +75,7 @@ void Engine::thread_main(std::stop_token stop) {
 bool Engine::run_once() {
   bool worked = false;
   for (auto& ch : channels_) {
+    if (ch.tacho) ch.tacho->poll();  // pulses first: the block fused below can carry them
     // Low-rate first: an update that arrived before its partner's block then lands at its exact
     // position inside that block.
     while (acquisition::SampleBlock* b = ch.low->pop()) {
@@ -145,6 +146,14 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
     out.drift_rate = cs.drift_rate;
     out.innovation_rms = cs.innovation_rms;
     out.fused_time_ns = mono_now_ns();
+    if (ch.tacho) {
+      ch.tacho->attach(ch.tacho_cursor, static_cast<double>(out.first_index + r.count), out);
+    } else {
+      out.tacho_state = 0;
+      out.pulse_count = 0;
+      out.pulses_per_rev = 0;
+      out.shaft_speed_hz = std::numeric_limits<double>::quiet_NaN();
+    }
     for (FusedRing* s : sinks_) s->push(out);
 
     st.drift.store(cs.drift, kRelaxed);

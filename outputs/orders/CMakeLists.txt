@@ -6,3 +6,7 @@ vibfuse_add_library(orders
   PUBLIC_DEPS vibfuse::config nlohmann_json::nlohmann_json
   PRIVATE_DEPS Eigen3::Eigen)
 target_compile_options(vibfuse_orders PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)
+vibfuse_add_library(orders_publisher
+  SOURCES src/publisher.cpp
+  PUBLIC_DEPS vibfuse::orders vibfuse::outputs Threads::Threads
+  PRIVATE_DEPS prometheus-cpp::core spdlog::spdlog nlohmann_json::nlohmann_json)

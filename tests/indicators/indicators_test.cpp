@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -152,6 +153,22 @@ TEST(Indicators, MeasuredShaftSpeedFollowsTheMachine) {
   feed(fixed, machine(fs, truth, 3.0));
   EXPECT_EQ(fixed.shaft_speed_hz(), 25.0);
   EXPECT_LT(fixed.values()[kFirstBand], 0.1 * tone_rms);
+}
+
+TEST(Indicators, TachoSpeedReplacesTheSearchAndTheSearchIsTheFallBack) {
+  // The machine at +20 %: outside the search band, so speed_search finds nothing; a tacho
+  // reading it gives the order band its speed; when the tacho goes (NaN) the search is back.
+  const double fs = 5120, truth = 30.0;
+  ChannelEngine e(speed_settings(true), fs);
+  e.set_external_speed(truth);
+  feed(e, machine(fs, truth, 3.0));
+  EXPECT_DOUBLE_EQ(e.shaft_speed_hz(), truth);
+  const double tone_rms = 0.5 / std::sqrt(2.0);
+  EXPECT_NEAR(e.values()[kFirstBand], tone_rms, 0.01 * tone_rms);
+  EXPECT_EQ(e.counters().speed_not_found, 0U);
+  e.set_external_speed(std::numeric_limits<double>::quiet_NaN());
+  feed(e, machine(fs, 25.0 * 1.05, 3.0));
+  EXPECT_NEAR(e.shaft_speed_hz(), 25.0 * 1.05, 0.005 * 25.0 * 1.05);
 }
 
 TEST(Indicators, MeasuredShaftSpeedBetweenBins) {

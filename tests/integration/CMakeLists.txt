@@ -61,3 +61,11 @@ add_test(NAME integration.browser.live_plots_and_acknowledge_over_tls
                  $<TARGET_FILE:vibfused> ${CMAKE_CURRENT_BINARY_DIR}/browser-channel-tls.png tls)
 set_tests_properties(integration.browser.live_plots_and_acknowledge_over_tls PROPERTIES
                      TIMEOUT 120 LABELS "integration;web" RUN_SERIAL TRUE)
+
+# Order tracking end to end: the mine-runup rotor's run-up table and a lost tacho
+# (tests/integration/orders_test.py, docs/orders.md).
+add_test(NAME integration.orders.run_up_bode_and_lost_tacho
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/orders_test.py
+                 $<TARGET_FILE:vibfused> OrdersTest.test_run_up_bode_and_lost_tacho)
+set_tests_properties(integration.orders.run_up_bode_and_lost_tacho PROPERTIES TIMEOUT 120
+                     LABELS integration RUN_SERIAL TRUE)

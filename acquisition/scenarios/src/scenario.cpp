@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <complex>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -141,6 +142,117 @@ class Biquad {
   double b0_ = 1.0, b1_ = 0.0, b2_ = 0.0, a1_ = 0.0, a2_ = 0.0, s1_ = 0.0, s2_ = 0.0;
 };
 
+/// The mine-runup rotor: a shaft whose speed runs a periodic cycle (hold low, run up, hold high,
+/// coast down), an unbalance exciting one single-degree-of-freedom mode, and a keyphasor tacho.
+/// The response is the quasi-steady one (amplitude and phase of the SDOF formula at the
+/// instantaneous speed): at the default 60 s ramps the speed changes by 0.1 % of the mode's
+/// half-power band in its decay time 1/(zeta wn). Angle and pulse times come from the closed-form
+/// profile, so hours of signal lose no phase. Not thread-safe.
+class Rotor {
+ public:
+  explicit Rotor(const ScenarioInfo& in, double loss_after_s)
+      : lo_(in.rotor_low_hz),
+        hi_(in.rotor_high_hz),
+        ramp_(in.rotor_ramp_s),
+        hold_(in.rotor_hold_s),
+        fn_(in.rotor_fn_hz),
+        zeta_(in.rotor_zeta),
+        peak_(in.rotor_peak_m_s2),
+        beta_deg_(in.rotor_unbalance_deg),
+        fs_(in.fs2_hz),
+        loss_after_s_(loss_after_s) {
+    alpha_ = (hi_ - lo_) / ramp_;
+    period_ = 2.0 * hold_ + 2.0 * ramp_;
+    c1_ = lo_ * hold_ + 0.5 * (lo_ + hi_) * ramp_;
+    c2_ = c1_ + hi_ * hold_;
+    cp_ = c2_ + 0.5 * (lo_ + hi_) * ramp_;
+    pending_.reserve(kPending);
+  }
+
+  [[nodiscard]] double speed(double t) const {
+    const double tau = t - std::floor(t / period_) * period_;
+    if (tau < hold_) return lo_;
+    if (tau < hold_ + ramp_) return lo_ + alpha_ * (tau - hold_);
+    if (tau < 2 * hold_ + ramp_) return hi_;
+    return hi_ - alpha_ * (tau - 2 * hold_ - ramp_);
+  }
+  [[nodiscard]] double cycles(double t) const {
+    const double k = std::floor(t / period_);
+    const double tau = t - k * period_;
+    double c = 0;
+    if (tau < hold_) {
+      c = lo_ * tau;
+    } else if (tau < hold_ + ramp_) {
+      const double u = tau - hold_;
+      c = lo_ * hold_ + lo_ * u + 0.5 * alpha_ * u * u;
+    } else if (tau < 2 * hold_ + ramp_) {
+      c = c1_ + hi_ * (tau - hold_ - ramp_);
+    } else {
+      const double w = tau - 2 * hold_ - ramp_;
+      c = c2_ + hi_ * w - 0.5 * alpha_ * w * w;
+    }
+    return k * cp_ + c;
+  }
+  /// Time of revolution n (the keyphasor fires at whole revolutions), s.
+  [[nodiscard]] double pulse_time(double n) const {
+    const double k = std::floor(n / cp_);
+    const double rem = n - k * cp_;
+    double tau = 0;
+    if (rem < lo_ * hold_) {
+      tau = rem / lo_;
+    } else if (rem < c1_) {
+      tau = hold_ + (-lo_ + std::sqrt(lo_ * lo_ + 2 * alpha_ * (rem - lo_ * hold_))) / alpha_;
+    } else if (rem < c2_) {
+      tau = hold_ + ramp_ + (rem - c1_) / hi_;
+    } else {
+      tau = 2 * hold_ + ramp_ +
+            (hi_ - std::sqrt(std::max(0.0, hi_ * hi_ - 2 * alpha_ * (rem - c2_)))) / alpha_;
+    }
+    return k * period_ + tau;
+  }
+  /// Acceleration amplitude (m/s^2) and lag (degrees) of the 1x response at speed f.
+  [[nodiscard]] std::pair<double, double> response(double f) const {
+    const double r = f / fn_;
+    const double d = std::hypot(1.0 - r * r, 2.0 * zeta_ * r);
+    // Unbalance force ~ w^2; displacement = force / stiffness * r^2 / d; acceleration w^2 times
+    // that: amplitude 2 zeta peak r^4 / d (peak at r = 1 is `peak_`), 180 degrees from x.
+    const double amp = 2.0 * zeta_ * peak_ * r * r * r * r / d;
+    double lag = beta_deg_ + std::atan2(2.0 * zeta_ * r, 1.0 - r * r) * 180.0 / std::numbers::pi +
+                 180.0;
+    lag = std::fmod(lag, 360.0);
+    return {amp, lag};
+  }
+  [[nodiscard]] double sample(std::int64_t k) const {
+    const double t = static_cast<double>(k) / fs_;
+    const auto [amp, lag] = response(speed(t));
+    return amp * std::cos(kTwoPi * cycles(t) - lag * std::numbers::pi / 180.0);
+  }
+  /// Queues the pulses before sample index `end`.
+  void pulses_until(std::int64_t end) {
+    while (pending_.size() < kPending) {
+      const double t = pulse_time(static_cast<double>(next_));
+      if (loss_after_s_ > 0 && t >= loss_after_s_) return;
+      const double pos = t * fs_;
+      if (pos >= static_cast<double>(end)) return;
+      pending_.push_back(pos);
+      ++next_;
+    }
+  }
+  std::size_t take(std::span<double> out) {
+    const std::size_t n = std::min(out.size(), pending_.size());
+    std::copy(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(n), out.begin());
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(n));
+    return n;
+  }
+
+ private:
+  static constexpr std::size_t kPending = 8192;
+  double lo_, hi_, ramp_, hold_, fn_, zeta_, peak_, beta_deg_, fs_, loss_after_s_;
+  double alpha_ = 0, period_ = 0, c1_ = 0, c2_ = 0, cp_ = 0;
+  std::vector<double> pending_;
+  std::uint64_t next_ = 0;
+};
+
 // RNG stream ids: independent streams so that, e.g., changing a noise level leaves the signal
 // of a seed unchanged.
 enum Stream : std::uint64_t { kSignal = 1, kNoise1 = 2, kNoise2 = 3, kImpacts = 4 };
@@ -213,6 +325,7 @@ class Generator final : public Scenario {
           sig[i] += impact_state_.imag();
           impact_state_ *= impact_pole_;
         }
+        if (rotor_) sig[i] += rotor_->sample(k);
         sig[i] *= signal_scale_;
         const double d = drift(static_cast<double>(k) / info_.fs2_hz);
         const double x2_cal = sig[i] + d + info_.noise2_std * noise2_.normal();
@@ -228,10 +341,18 @@ class Generator final : public Scenario {
       }
     }
     k2_ += static_cast<std::int64_t>(n);
+    if (rotor_) rotor_->pulses_until(k2_);
     return idx;
   }
 
   void set_signal_scale(double s) { signal_scale_ = s; }
+  void set_rotor(double loss_after_s) { rotor_ = std::make_unique<Rotor>(info_, loss_after_s); }
+  std::size_t take_pulses(std::span<double> out) override {
+    return rotor_ ? rotor_->take(out) : 0;
+  }
+  [[nodiscard]] std::pair<double, double> rotor_response(double f_hz) const override {
+    return rotor_ ? rotor_->response(f_hz) : std::pair<double, double>{0.0, 0.0};
+  }
 
  private:
   static constexpr std::size_t kScratch = 2048;
@@ -266,6 +387,7 @@ class Generator final : public Scenario {
   double impact_jitter_ = 0.0;
   double impact_spread_ = 0.0;
   double signal_scale_ = 1.0;
+  std::unique_ptr<Rotor> rotor_;
 };
 
 void require(bool ok, const std::string& what) {
@@ -279,7 +401,7 @@ const config::Schema<ScenarioSpec>& ScenarioSpec::schema() {
     config::Schema<ScenarioSpec> sc("scenario");
     sc.field("name", &ScenarioSpec::name,
              {.doc = "Scenario to generate (docs/scenarios.md).",
-              .choices = {"paper-sec4", "paper-sec5", "mine"}})
+              .choices = {"paper-sec4", "paper-sec5", "mine", "mine-runup"}})
         .field("seed", &ScenarioSpec::seed, {.doc = "Random seed; same seed, same samples."})
         .field("band_hz", &ScenarioSpec::band_hz,
                {.doc = "paper-sec4: top frequency of the random signal, Hz (paper: 10, 50, 100).",
@@ -303,6 +425,13 @@ const config::Schema<ScenarioSpec>& ScenarioSpec::schema() {
                {.doc = "Multiplies the drift (0 = none).", .min = 0.0})
         .field("signal_scale", &ScenarioSpec::signal_scale,
                {.doc = "Multiplies the vibration (0 = none).", .min = 0.0})
+        .field("ramp_s", &ScenarioSpec::ramp_s,
+               {.doc = "mine-runup: duration of each run-up and coast-down, s.",
+                .min = 1.0,
+                .max = 1.0e6})
+        .field("tacho_loss_after_s", &ScenarioSpec::tacho_loss_after_s,
+               {.doc = "mine-runup: the tacho stops after this much signal time, s (0 = never).",
+                .min = 0.0})
         .check([](const ScenarioSpec& v, const YAML::Node& map, const config::Context& c) {
           try {
             (void)Scenario::make(v);
@@ -316,7 +445,7 @@ const config::Schema<ScenarioSpec>& ScenarioSpec::schema() {
 }
 
 std::vector<std::string> Scenario::names() {
-  return {"paper-sec4", "paper-sec5", "mine"};
+  return {"paper-sec4", "paper-sec5", "mine", "mine-runup"};
 }
 
 std::unique_ptr<Scenario> Scenario::make(const ScenarioSpec& spec) {
@@ -355,7 +484,7 @@ std::unique_ptr<Scenario> Scenario::make(const ScenarioSpec& spec) {
     info.sign2 = -1.0;
     info.band_hz = 40.0;
     default_duration_s = 2.4;
-  } else if (spec.name == "mine") {
+  } else if (spec.name == "mine" || spec.name == "mine-runup") {
     info.description =
         "slow mill: shaft harmonics, gear mesh, bearing impacts, exponential thermal drift";
     info.unit = "m/s^2";
@@ -367,9 +496,22 @@ std::unique_ptr<Scenario> Scenario::make(const ScenarioSpec& spec) {
     info.drift_exp_c2 = 0.05;
     info.drift_exp_t_s = 1200.0;
     default_duration_s = 7200.0;
+    if (spec.name == "mine-runup") {
+      info.description += "; a 2-25 Hz run-up/coast-down rotor with a 12.5 Hz resonance, tacho";
+      info.tacho_ppr = 1;
+      info.rotor_low_hz = 2.0;
+      info.rotor_high_hz = 25.0;
+      info.rotor_ramp_s = spec.ramp_s;
+      info.rotor_hold_s = 5.0;
+      info.rotor_fn_hz = 12.5;
+      info.rotor_zeta = 0.05;
+      info.rotor_peak_m_s2 = 2.0;
+      info.rotor_unbalance_deg = 30.0;
+      default_duration_s = 2.0 * (spec.ramp_s + info.rotor_hold_s);
+    }
   } else {
     throw std::invalid_argument("scenario: unknown name '" + spec.name +
-                                "' (known: paper-sec4, paper-sec5, mine)");
+                                "' (known: paper-sec4, paper-sec5, mine, mine-runup)");
   }
   if (spec.fs2_hz) {
     require(std::isfinite(*spec.fs2_hz) && *spec.fs2_hz > 0, "fs2_hz must be > 0");
@@ -429,6 +571,7 @@ std::unique_ptr<Scenario> Scenario::make(const ScenarioSpec& spec) {
     g->tones().add_tone(1230.0 + 24.6, 0.3, kTwoPi * sig_rng.uniform(), info.fs2_hz);
     g->set_impacts(6.1, 3200.0, 0.002, 4.0, 0.01, 0.3);
     g->set_quartz_filter(info.quartz_corner_hz);
+    if (info.tacho_ppr > 0) g->set_rotor(spec.tacho_loss_after_s);
   }
   g->set_signal_scale(spec.signal_scale);
   return g;

@@ -22,6 +22,7 @@ namespace {
 struct SimChannel {
   std::string piezo_stream;
   std::string quartz_stream;
+  std::string tacho_stream;
   scenarios::ScenarioSpec scenario;
   static const config::Schema<SimChannel>& schema() {
     static const config::Schema<SimChannel> s = [] {
@@ -30,6 +31,9 @@ struct SimChannel {
                {.doc = "stream receiving the high-rate (piezo, sensor 2) samples; empty = none"})
           .field("quartz_stream", &SimChannel::quartz_stream,
                  {.doc = "stream receiving the low-rate (quartz, sensor 1) samples; empty = none"})
+          .field("tacho_stream", &SimChannel::tacho_stream,
+                 {.doc = "stream receiving the simulated tacho's pulse positions (a `kind: "
+                         "pulses` stream; scenario mode, mine-runup); empty = none"})
           .field("scenario", &SimChannel::scenario,
                  {.doc = "scenario generator settings (name, seed, band_hz, ...; "
                          "docs/scenarios.md); not allowed in replay mode"})
@@ -39,6 +43,10 @@ struct SimChannel {
             }
             if (!ch.piezo_stream.empty() && ch.piezo_stream == ch.quartz_stream) {
               c.child("quartz_stream").error(map, "must differ from piezo_stream");
+            }
+            if (!ch.tacho_stream.empty() && ch.scenario.name != "mine-runup") {
+              c.child("tacho_stream").error(map["tacho_stream"],
+                                            "only the mine-runup scenario has a tacho");
             }
           });
       return sc;
@@ -102,6 +110,12 @@ struct SimSettings {
               if (st.file.empty()) c.child("file").error(map, "replay mode needs `file`");
               for (std::size_t i = 0; i < st.channels.size(); ++i) {
                 const YAML::Node ch = map["channels"][i];
+                if (ch["tacho_stream"]) {
+                  c.child("channels")
+                      .index(i)
+                      .child("tacho_stream")
+                      .error(ch["tacho_stream"], "only in scenario mode");
+                }
                 if (ch["scenario"]) {
                   c.child("channels")
                       .index(i)
@@ -118,7 +132,14 @@ struct SimSettings {
             }
             std::vector<std::string> seen;
             for (std::size_t i = 0; i < st.channels.size(); ++i) {
-              for (const auto* n : {&st.channels[i].piezo_stream, &st.channels[i].quartz_stream}) {
+              if (st.mode == "precomputed" && !st.channels[i].tacho_stream.empty()) {
+                c.child("channels")
+                    .index(i)
+                    .child("tacho_stream")
+                    .error(map["channels"][i]["tacho_stream"], "only in scenario mode");
+              }
+              for (const auto* n : {&st.channels[i].piezo_stream, &st.channels[i].quartz_stream,
+                                    &st.channels[i].tacho_stream}) {
                 if (n->empty()) continue;
                 if (std::find(seen.begin(), seen.end(), *n) != seen.end()) {
                   c.child("channels")
@@ -184,8 +205,8 @@ class Feed {
 class ScenarioFeed final : public Feed {
  public:
   ScenarioFeed(const scenarios::ScenarioSpec& spec, StreamWriter* piezo, StreamWriter* quartz,
-               double max_step_s)
-      : gen_(scenarios::Scenario::make(spec)), piezo_(piezo), quartz_(quartz) {
+               StreamWriter* tacho, double max_step_s)
+      : gen_(scenarios::Scenario::make(spec)), piezo_(piezo), quartz_(quartz), tacho_(tacho) {
     const auto& info = gen_->info();
     fs2_ = info.fs2_hz;
     fs1_ = info.fs1_hz;
@@ -194,6 +215,8 @@ class ScenarioFeed final : public Feed {
     const auto max_chunk = static_cast<std::size_t>(std::ceil(max_step_s * fs2_)) + 2;
     x2_.resize(max_chunk);
     x1_.resize(gen_->low_capacity(max_chunk));
+    check_rate(tacho_, fs2_);  // pulse positions count high-rate samples
+    pulses_.resize(kBlockCapacity);
   }
 
   bool advance(double t_s, const Stamp& stamp) override {
@@ -211,6 +234,14 @@ class ScenarioFeed final : public Feed {
         quartz_->write(idx.first_k1, std::span<const double>(x1_.data(), idx.n_x1),
                        stamp.at(static_cast<double>(idx.first_k1) / fs1_));
       }
+      // Pulse blocks: first_index counts pulses, each value is a pulse's position.
+      for (std::size_t m = 0; (m = gen_->take_pulses(pulses_)) > 0;) {
+        if (tacho_) {
+          tacho_->write(pulse_count_, std::span<const double>(pulses_.data(), m),
+                        stamp.at(pulses_[0] / fs2_));
+        }
+        pulse_count_ += static_cast<std::int64_t>(m);
+      }
     }
     return true;
   }
@@ -219,6 +250,9 @@ class ScenarioFeed final : public Feed {
   std::unique_ptr<scenarios::Scenario> gen_;
   StreamWriter* piezo_;
   StreamWriter* quartz_;
+  StreamWriter* tacho_;
+  std::vector<double> pulses_;
+  std::int64_t pulse_count_ = 0;
   double fs2_ = 1.0;
   double fs1_ = 1.0;
   std::vector<double> x2_;
@@ -417,6 +451,7 @@ class SimulatedSource final : public SourcePlugin {
     for (const auto& ch : settings_.channels) {
       if (!ch.piezo_stream.empty()) out.push_back(ch.piezo_stream);
       if (!ch.quartz_stream.empty()) out.push_back(ch.quartz_stream);
+      if (!ch.tacho_stream.empty()) out.push_back(ch.tacho_stream);
     }
     return out;
   }
@@ -424,10 +459,12 @@ class SimulatedSource final : public SourcePlugin {
   void run(SourceContext& ctx) override {
     // Writers arrive in stream_names() order; spread them to (piezo, quartz) per channel.
     std::vector<StreamWriter*> slots;
+    std::vector<StreamWriter*> tachos;  // per channel
     std::size_t w = 0;
     for (const auto& ch : settings_.channels) {
       slots.push_back(ch.piezo_stream.empty() ? nullptr : ctx.writers.at(w++));
       slots.push_back(ch.quartz_stream.empty() ? nullptr : ctx.writers.at(w++));
+      tachos.push_back(ch.tacho_stream.empty() ? nullptr : ctx.writers.at(w++));
     }
     const double step = settings_.block_period_s;
     std::vector<std::unique_ptr<Feed>> feeds;
@@ -442,7 +479,7 @@ class SimulatedSource final : public SourcePlugin {
                                                             settings_.precompute_s));
         } else {
           feeds.push_back(
-              std::make_unique<ScenarioFeed>(spec, slots[2 * c], slots[2 * c + 1], step));
+              std::make_unique<ScenarioFeed>(spec, slots[2 * c], slots[2 * c + 1], tachos[c], step));
         }
       }
     }
@@ -476,6 +513,9 @@ class SimulatedSource final : public SourcePlugin {
       bool any = false;
       for (auto& f : feeds) any = f->advance(t, stamp) || any;
       for (auto* s : slots) {
+        if (s) s->flush();
+      }
+      for (auto* s : tachos) {
         if (s) s->flush();
       }
       if (!any) live = false;

@@ -11,7 +11,8 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr const char* kHealthNames[kHealthCount] = {"stream_stalled",     "low_rate_lost",
                                                     "drift_out_of_range", "sensors_disagree",
-                                                    "clipping",           "flat_line"};
+                                                    "clipping",           "flat_line",
+                                                    "tacho_lost"};
 // The machine counts as stopped once the running indicator falls below this share of the
 // threshold, so a machine idling at the threshold does not toggle every window.
 constexpr double kRunningHysteresis = 0.8;
@@ -127,6 +128,9 @@ void ChannelMonitor::on_block(const outputs::FusedBlock& b, double now_s) {
   health(kDisagree, t,
          !std::isfinite(b.innovation_rms) || b.innovation_rms > cfg_.health.innovation_gate_m_s2);
 
+  // A tacho that works gives the speed; otherwise (none, or lost) speed_search measures it.
+  health(kTachoLost, t, b.tacho_state == static_cast<std::uint8_t>(3));  // orders::TachoState::lost
+  engine_.set_external_speed(b.shaft_speed_hz);
   const auto r = engine_.push(std::span<const double>(b.samples.data(), count));
   if (r.short_windows > 0) {
     const double rms = engine_.values()[indicators::kAccRms];

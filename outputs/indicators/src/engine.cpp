@@ -80,6 +80,7 @@ struct ChannelEngine::Impl {
   // --- shaft speed ---
   double nominal_speed = kNaN;  // configured shaft_speed_hz
   double speed = kNaN;          // in use for this window: nominal, or measured (NaN: not found)
+  double external_speed = kNaN;  // from a tacho; finite: replaces speed_search
   bool speed_search = false;
   BinRange speed_bins;
   bool geometry_defects = false;  // defects from bearing geometry: they scale with the speed
@@ -450,6 +451,11 @@ struct ChannelEngine::Impl {
   // bearing defect frequencies from geometry then follow the speed; without one they read NaN.
   void follow_speed() {
     const double df = fs / static_cast<double>(n);
+    if (std::isfinite(external_speed)) {
+      speed = external_speed;
+      apply_speed(df);
+      return;
+    }
     std::size_t k = speed_bins.lo;
     for (std::size_t i = speed_bins.lo; i <= speed_bins.hi; ++i) {
       if (std::abs(spec[i]) > std::abs(spec[k])) k = i;
@@ -467,6 +473,11 @@ struct ChannelEngine::Impl {
       if (std::abs(f - nominal_speed) <= tol * nominal_speed) speed = f;
     }
     if (!std::isfinite(speed)) ++counters.speed_not_found;
+    apply_speed(df);
+  }
+
+  // Order bands and bearing defect frequencies from geometry follow this window's speed.
+  void apply_speed(double df) {
     const std::size_t top = n / 2 - 1;
     for (auto& ob : order_bands) {
       ob.valid = std::isfinite(speed);
@@ -599,6 +610,9 @@ const DefectFrequencies& ChannelEngine::defect_frequencies() const {
 }
 double ChannelEngine::shaft_speed_hz() const {
   return impl_->speed;
+}
+void ChannelEngine::set_external_speed(double hz) {
+  impl_->external_speed = std::isfinite(hz) && hz > 0 ? hz : kNaN;
 }
 
 }  // namespace vibfuse::indicators

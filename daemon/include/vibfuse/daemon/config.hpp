@@ -15,6 +15,7 @@
 #include "vibfuse/acquisition/supervise.hpp"
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/fusion/channel.hpp"
+#include "vibfuse/orders/tacho.hpp"
 #include "vibfuse/outputs/publisher.hpp"
 #include "vibfuse/web/settings.hpp"
 
@@ -40,6 +41,10 @@ struct StreamConfig {
   double rate_hz = 0.0;       ///< nominal sample rate, Hz
   CalibrationConfig calibration;
   std::size_t queue_blocks = acquisition::kDefaultQueueBlocks;  ///< ring depth, blocks
+  /// "samples" (a sensor) or "pulses" (a tacho: each value is a pulse position, a sample index
+  /// on the clock of the channels that use it, at rate_hz; docs/orders.md).
+  std::string kind = "samples";
+  std::optional<orders::TachoSettings> tacho;  ///< pulses: how to decode them
   static const config::Schema<StreamConfig>& schema();
 };
 
@@ -109,6 +114,8 @@ struct ChannelConfig {
   double degraded_after_periods = 10.0;
   /// How late a low-rate sample may arrive and still find its high-rate partner, s.
   double max_low_delay_s = 0.25;
+  /// The `kind: pulses` stream of this channel's shaft (docs/orders.md); empty = none.
+  std::string tacho;
   static const config::Schema<ChannelConfig>& schema();
 };
 

@@ -17,6 +17,7 @@
 
 #include "vibfuse/acquisition/block.hpp"
 #include "vibfuse/daemon/aligner.hpp"
+#include "vibfuse/daemon/tacho_link.hpp"
 #include "vibfuse/fusion/channel.hpp"
 #include "vibfuse/outputs/publisher.hpp"
 
@@ -69,6 +70,9 @@ struct EngineChannel {
   acquisition::StreamQueue* low = nullptr;
   std::uint64_t window_samples = 1;  ///< samples per RMS/peak window
   std::shared_ptr<ChannelStatus> status = std::make_shared<ChannelStatus>();
+  /// The channel's tacho (shared with the other channels of the shaft); null without one.
+  std::shared_ptr<TachoLink> tacho;
+  std::uint64_t tacho_cursor = 0;  ///< fusion thread: next pulse of `tacho` to hand on
   // Fusion-thread working state.
   double win_sum_sq = 0.0;
   double win_peak = 0.0;

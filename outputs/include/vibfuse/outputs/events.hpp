@@ -24,6 +24,10 @@ enum class EventKind : std::uint16_t {
   /// An operator acknowledged the latched alarms of `channel` (kAllChannels: of every channel);
   /// the monitoring publisher releases those whose condition is gone (docs/alarms.md).
   kAcknowledge = 3,
+  // 20..29: order tracking (docs/orders.md).
+  /// A run-up (`to` = 1) or coast-down (`to` = 2) capture of `channel` finished and its Bode
+  /// table was written (`name`: the file stem); `from` = resonances found (saturated at 255).
+  kTransient = 20,
 };
 
 /// Event::channel of a command meant for every channel (kAcknowledge).

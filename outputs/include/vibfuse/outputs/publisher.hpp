@@ -8,6 +8,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <stop_token>
@@ -53,6 +54,22 @@ struct FusedBlock {
   double drift_rate = 0.0;         ///< m/s^3
   double innovation_rms = 0.0;     ///< stage-1 innovation RMS, m/s^2
   std::array<double, acquisition::kBlockCapacity> samples{};  ///< fused acceleration, m/s^2
+
+  // ---- Tacho (docs/orders.md); all zero / NaN on a channel without one ----
+  /// Most tacho pulses one block carries; more wait for the channel's next block.
+  static constexpr std::uint32_t kMaxPulses = 32;
+  /// 0 no tacho, 1 ok, 2 acquiring, 3 lost (orders::TachoState): lost is a sensor-health fault.
+  std::uint8_t tacho_state = 0;
+  std::uint32_t pulses_per_rev = 0;  ///< of the tacho; 0 without one
+  std::uint32_t pulse_count = 0;     ///< valid entries of pulse_seq / pulse_position
+  /// Shaft speed from the tacho at the block's end, Hz; NaN without a tacho or unless it is ok
+  /// (consumers then fall back to their own estimate, e.g. speed_search).
+  double shaft_speed_hz = std::numeric_limits<double>::quiet_NaN();
+  /// Validated pulses decoded since this channel's previous block: sequence number (angle =
+  /// seq / pulses_per_rev revolutions) and position, a fractional high-rate sample index on this
+  /// channel's clock (not necessarily inside this block: the tacho stream runs on its own ring).
+  std::array<std::uint64_t, kMaxPulses> pulse_seq{};
+  std::array<double, kMaxPulses> pulse_position{};
 };
 
 /// What a publisher's run() gets: the channels, a way to take fused blocks, a stop token.

@@ -16,6 +16,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "vibfuse/config/schema.hpp"
@@ -37,6 +38,10 @@ struct ScenarioSpec {
   std::optional<double> noise2_std;   ///< override of sensor-2 white-noise std, unit
   double drift_scale = 1.0;           ///< multiplies the drift (0 = no drift)
   double signal_scale = 1.0;          ///< multiplies the vibration (0 = noise and drift only)
+  double ramp_s = 60.0;               ///< mine-runup: duration of each run-up and coast-down, s
+  /// mine-runup: the simulated tacho stops after this much signal time, s (0 = never; tests
+  /// of a lost tacho).
+  double tacho_loss_after_s = 0.0;
 
   /// Settings schema (keys as above); bounds and cross-field rules checked there.
   static const config::Schema<ScenarioSpec>& schema();
@@ -68,6 +73,17 @@ struct ScenarioInfo {
   double drift_exp_t_s = 0.0;  ///< time constant T, s
   /// `mine`: corner of the quartz's 2nd-order Butterworth bandwidth limit, Hz; 0 = none.
   double quartz_corner_hz = 0.0;
+  /// `mine-runup`: the variable-speed rotor (docs/scenarios.md). Speed cycle: hold low for
+  /// hold_s, ramp to high over ramp_s, hold high for hold_s, ramp back down over ramp_s.
+  int tacho_ppr = 0;              ///< pulses per revolution of the simulated tacho; 0 = none
+  double rotor_low_hz = 0.0;      ///< lowest shaft speed, Hz
+  double rotor_high_hz = 0.0;     ///< highest shaft speed, Hz
+  double rotor_ramp_s = 0.0;      ///< s
+  double rotor_hold_s = 0.0;      ///< s
+  double rotor_fn_hz = 0.0;       ///< natural frequency of the single-degree-of-freedom mode, Hz
+  double rotor_zeta = 0.0;        ///< its damping ratio
+  double rotor_peak_m_s2 = 0.0;   ///< 1x acceleration amplitude at r = 1 (quasi-steady), m/s^2
+  double rotor_unbalance_deg = 0.0;  ///< angle of the unbalance after the keyphasor, degrees
 };
 
 /// Where one chunk sits on the two sample clocks.
@@ -102,6 +118,19 @@ class Scenario {
   }
   /// High-rate index the next chunk starts at.
   [[nodiscard]] virtual std::int64_t position() const = 0;
+  /// Tacho pulses of the chunks generated since the last call (positions: fractional high-rate
+  /// sample indices), at most out.size(); the rest wait for the next call. 0 without a tacho.
+  virtual std::size_t take_pulses(std::span<double> out) {
+    (void)out;
+    return 0;
+  }
+  /// 1x response of the mine-runup rotor at shaft speed f: acceleration amplitude (m/s^2) and
+  /// phase lag behind the keyphasor (degrees in [0, 360)); the quasi-steady SDOF formula the
+  /// generator uses (for tests). Zero without a rotor.
+  [[nodiscard]] virtual std::pair<double, double> rotor_response(double f_hz) const {
+    (void)f_hz;
+    return {0.0, 0.0};
+  }
 };
 
 }  // namespace vibfuse::scenarios

@@ -24,6 +24,7 @@ enum Health : std::size_t {
   kDisagree,     ///< stage-1 innovation RMS beyond innovation_gate_m_s2
   kClipping,     ///< block flagged clipped
   kFlatLine,     ///< window RMS below flat_line_rms_m_s2
+  kTachoLost,    ///< the channel's tacho gave no pulse for its timeout_s (docs/orders.md)
   kHealthCount,
 };
 

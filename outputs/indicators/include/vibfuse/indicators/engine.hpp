@@ -85,6 +85,10 @@ class ChannelEngine {
   /// the measured one (NaN before the first window and when no line was found near nominal);
   /// NaN without shaft_speed_hz. Order bands and geometry defect frequencies use this speed.
   [[nodiscard]] double shaft_speed_hz() const;
+  /// A measured speed from outside (a tacho, docs/orders.md), Hz, used instead of speed_search
+  /// by the windows that complete while it is set; NaN: none (speed_search measures again).
+  /// Without speed_search the configured shaft_speed_hz stays in use.
+  void set_external_speed(double hz);
 
  private:
   struct Impl;
