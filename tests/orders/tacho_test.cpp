@@ -152,6 +152,26 @@ TEST(Tacho, MultiToothSpeedIsPerRevolution) {
   EXPECT_EQ(d.counters().double_pulses, 0U);
 }
 
+TEST(Tacho, WrappingPositionCounterIsUnwrapped) {
+  TachoSettings s;
+  s.position_bits = 32;
+  TachoDecoder d(s, kFs);
+  // A 32-bit sample index sent as signed int32 (a CAN int32 field): 2^32 - 600 reads -600; at
+  // 2^32 it wraps to 0. Every interval stays 100 samples.
+  std::vector<double> raw;
+  for (int i = 0; i < 12; ++i) raw.push_back(-600.0 + 100.0 * i);
+  const auto f = feed(d, raw);
+  ASSERT_EQ(f.pulses.size(), raw.size());
+  expect_consecutive(f.pulses);
+  EXPECT_DOUBLE_EQ(f.pulses[0].position, 4294967296.0 - 600.0);
+  for (std::size_t i = 1; i < f.pulses.size(); ++i) {
+    EXPECT_DOUBLE_EQ(f.pulses[i].position - f.pulses[i - 1].position, 100.0) << i;
+  }
+  EXPECT_EQ(d.counters().wraps, 1U);
+  EXPECT_EQ(d.counters().backwards, 0U);
+  EXPECT_DOUBLE_EQ(d.speed_hz(), 10.0);
+}
+
 TEST(PulseCounter, WrapAndReverseSteps) {
   PulseCounter c(16);
   EXPECT_TRUE(std::isnan(c.report(65533, 0.0)));  // reference

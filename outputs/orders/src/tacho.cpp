@@ -32,7 +32,12 @@ const config::Schema<TachoSettings>& TachoSettings::schema() {
         .field("jitter_tolerance", &TachoSettings::jitter_tolerance,
                {.doc = "Intervals deviating by more than this fraction count as jitter (kept).",
                 .max = 1.0,
-                .positive = true});
+                .positive = true})
+        .field("position_bits", &TachoSettings::position_bits,
+               {.doc = "Positions come from a counter wrapping at 2^position_bits (e.g. 32); "
+                       "they are unwrapped. 0: they never wrap.",
+                .min = 0,
+                .max = 53});
     return t;
   }();
   return s;
@@ -44,6 +49,9 @@ TachoDecoder::TachoDecoder(const TachoSettings& settings, double fs_hz) : cfg_(s
   if (cfg_.max_missing < 1) throw std::invalid_argument("tacho: max_missing must be >= 1");
   if (!(cfg_.timeout_s > 0)) throw std::invalid_argument("tacho: timeout_s must be > 0");
   timeout_samples_ = cfg_.timeout_s * fs_;
+  if (cfg_.position_bits < 0 || cfg_.position_bits > 53)
+    throw std::invalid_argument("tacho: position_bits must be in [0, 53]");
+  if (cfg_.position_bits > 0) wrap_ = std::ldexp(1.0, cfg_.position_bits);
   history_.assign(static_cast<std::size_t>(cfg_.pulses_per_rev) + 1, 0.0);
 }
 
@@ -91,6 +99,19 @@ std::size_t TachoDecoder::push(double position, std::span<Pulse> out) {
   if (!std::isfinite(position)) {
     ++counters_.non_finite;
     return 0;
+  }
+  if (wrap_ > 0) {
+    // Into [0, 2^bits) (a signed 32-bit field reads negative past 2^31), then onto the running
+    // count: a step back by more than half the range is the counter wrapping.
+    double p = std::fmod(position, wrap_);
+    if (p < 0) p += wrap_;
+    position = wrap_base_ + p;
+    if (std::isfinite(last_unwrapped_) && position < last_unwrapped_ - 0.5 * wrap_) {
+      wrap_base_ += wrap_;
+      position += wrap_;
+      ++counters_.wraps;
+    }
+    last_unwrapped_ = position;
   }
   if (has_last_ && !(position > last_)) {
     ++counters_.backwards;

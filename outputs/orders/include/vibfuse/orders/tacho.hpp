@@ -26,6 +26,9 @@ struct TachoSettings {
   /// An interval that differs from the expected one by more than this fraction counts as jitter
   /// (it is kept).
   double jitter_tolerance = 0.1;
+  /// Positions from a DAQ counter that wraps at 2^position_bits (e.g. 32 for a 32-bit sample
+  /// index, sent signed or unsigned) are unwrapped; 0: positions never wrap.
+  int position_bits = 0;
   static const config::Schema<TachoSettings>& schema();
   bool operator==(const TachoSettings&) const = default;
 };
@@ -56,6 +59,7 @@ struct TachoCounters {
   std::uint64_t jitter = 0;         ///< kept pulses whose interval deviated by > jitter_tolerance
   std::uint64_t lost = 0;           ///< transitions into TachoState::lost
   std::uint64_t restarts = 0;       ///< too many missing pulses in one interval: restarted
+  std::uint64_t wraps = 0;          ///< position counter wraps unwrapped (position_bits)
 };
 
 /// Decodes one pulse stream. Not thread-safe: one owner thread (the fusion thread in the daemon).
@@ -102,6 +106,9 @@ class TachoDecoder {
   double clock_ = kNaN;      // newest `now` seen
   double activity_ = kNaN;   // position of the last pulse, or the first clock seen
   std::uint64_t next_seq_ = 0;
+  double wrap_ = 0.0;        // 2^position_bits, 0 = off
+  double wrap_base_ = 0.0;   // added to every position: wraps seen so far times wrap_
+  double last_unwrapped_ = kNaN;
   TachoState state_ = TachoState::acquiring;
   TachoCounters counters_;
 };
