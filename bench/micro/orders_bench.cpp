@@ -70,9 +70,9 @@ void BM_OrderTracking16Channels(benchmark::State& state) {
   state.counters["revolutions"] = static_cast<double>(trackers[0].counters().revolutions);
   state.counters["restarts"] = static_cast<double>(trackers[0].counters().restarts);
   // CPU share of one core: CPU time per iteration over the 1 s of signal it held.
-  state.counters["core_share"] = benchmark::Counter(
-      static_cast<double>(state.iterations()), benchmark::Counter::kIsRate |
-                                                   benchmark::Counter::kInvert);
+  state.counters["core_share"] =
+      benchmark::Counter(static_cast<double>(state.iterations()),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_OrderTracking16Channels)->Unit(benchmark::kMillisecond);
 

@@ -184,8 +184,8 @@ class MetricsBridge {
         shaft_speed_(gauge("vibfuse_shaft_speed_hz",
                            "Shaft speed: source=tacho from the channel's pulse stream (0 unless "
                            "its tacho state is ok); see docs/orders.md")),
-        tacho_state_(gauge("vibfuse_tacho_state",
-                           "1 for the channel's tacho state (ok, acquiring, lost)")),
+        tacho_state_(
+            gauge("vibfuse_tacho_state", "1 for the channel's tacho state (ok, acquiring, lost)")),
         tacho_pulses_(counter("vibfuse_tacho_pulses_total",
                               "Tacho pulses by result (accepted, interpolated, double, "
                               "backwards, non_finite, jitter, overrun)")),

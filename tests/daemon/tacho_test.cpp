@@ -118,12 +118,14 @@ TEST(TachoEngine, SharedTachoPulsesReachEveryChannelThenItIsLost) {
       auto* b = qs[c][0]->acquire();
       b->first_index = k2;
       b->count = 100;
-      for (int i = 0; i < 100; ++i) b->samples[static_cast<std::size_t>(i)] = std::sin(0.1 * (k2 + i));
+      for (int i = 0; i < 100; ++i)
+        b->samples[static_cast<std::size_t>(i)] = std::sin(0.1 * (k2 + i));
       qs[c][0]->publish(b);
       auto* l = qs[c][1]->acquire();
       l->first_index = k2 / 10;
       l->count = 10;
-      for (int i = 0; i < 10; ++i) l->samples[static_cast<std::size_t>(i)] = std::sin(0.1 * (k2 + 10 * i));
+      for (int i = 0; i < 10; ++i)
+        l->samples[static_cast<std::size_t>(i)] = std::sin(0.1 * (k2 + 10 * i));
       qs[c][1]->publish(l);
     }
     if (pulses) {

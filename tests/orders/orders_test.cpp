@@ -6,8 +6,8 @@
 #include <numbers>
 #include <vector>
 
-#include "vibfuse/orders/tracker.hpp"
 #include <nlohmann/json.hpp>
+#include "vibfuse/orders/tracker.hpp"
 
 #include "vibfuse/orders/transient.hpp"
 
@@ -168,7 +168,8 @@ TEST(RunUp, SdofResonanceCriticalSpeedAmplitudeAndPhase) {
   }
   auto analytic_amp = [&](double f) {
     const double r = f / fn, w = 2.0 * kPi * f;
-    return e * w * w * r * r / std::sqrt((1 - r * r) * (1 - r * r) + (2 * zeta * r) * (2 * zeta * r));
+    return e * w * w * r * r /
+           std::sqrt((1 - r * r) * (1 - r * r) + (2 * zeta * r) * (2 * zeta * r));
   };
   auto analytic_phase = [&](double f) {  // lag of x'' = -w^2 x behind the keyphasor, degrees
     const double r = f / fn;
@@ -185,7 +186,8 @@ TEST(RunUp, SdofResonanceCriticalSpeedAmplitudeAndPhase) {
   TransientCapture cap(ts, st.orders);
   bool done = false;
   Transient result;
-  run(tr, ramp, fs, duration, [&](std::int64_t k) { return acc[static_cast<std::size_t>(k)]; },
+  run(
+      tr, ramp, fs, duration, [&](std::int64_t k) { return acc[static_cast<std::size_t>(k)]; },
       [&](std::span<const Revolution> revs) {
         for (const Revolution& r : revs) {
           if (cap.push(r)) {

@@ -209,11 +209,11 @@ TEST(Tacho, FaultyPulsesStillTrackTheOrder) {
     while (static_cast<double>(pulse_n) * iv < static_cast<double>(k0 + 512)) {
       double p = static_cast<double>(pulse_n) * iv;
       const std::int64_t n = pulse_n++;
-      if (n % 37 == 5) continue;                                   // missing
-      if (n % 41 == 7) p += 0.004 * iv;                            // 0.4 % jitter
+      if (n % 37 == 5) continue;         // missing
+      if (n % 41 == 7) p += 0.004 * iv;  // 0.4 % jitter
       const std::size_t m = d.push(p, out);
       ps.insert(ps.end(), out.begin(), out.begin() + static_cast<std::ptrdiff_t>(m));
-      if (n % 43 == 9) {                                            // double edge
+      if (n % 43 == 9) {  // double edge
         const std::size_t m2 = d.push(p + 0.05 * iv, out);
         ps.insert(ps.end(), out.begin(), out.begin() + static_cast<std::ptrdiff_t>(m2));
       }

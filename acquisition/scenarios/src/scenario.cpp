@@ -217,8 +217,8 @@ class Rotor {
     // Unbalance force ~ w^2; displacement = force / stiffness * r^2 / d; acceleration w^2 times
     // that: amplitude 2 zeta peak r^4 / d (peak at r = 1 is `peak_`), 180 degrees from x.
     const double amp = 2.0 * zeta_ * peak_ * r * r * r * r / d;
-    double lag = beta_deg_ + std::atan2(2.0 * zeta_ * r, 1.0 - r * r) * 180.0 / std::numbers::pi +
-                 180.0;
+    double lag =
+        beta_deg_ + std::atan2(2.0 * zeta_ * r, 1.0 - r * r) * 180.0 / std::numbers::pi + 180.0;
     lag = std::fmod(lag, 360.0);
     return {amp, lag};
   }
@@ -347,9 +347,7 @@ class Generator final : public Scenario {
 
   void set_signal_scale(double s) { signal_scale_ = s; }
   void set_rotor(double loss_after_s) { rotor_ = std::make_unique<Rotor>(info_, loss_after_s); }
-  std::size_t take_pulses(std::span<double> out) override {
-    return rotor_ ? rotor_->take(out) : 0;
-  }
+  std::size_t take_pulses(std::span<double> out) override { return rotor_ ? rotor_->take(out) : 0; }
   [[nodiscard]] std::pair<double, double> rotor_response(double f_hz) const override {
     return rotor_ ? rotor_->response(f_hz) : std::pair<double, double>{0.0, 0.0};
   }

@@ -45,8 +45,8 @@ struct SimChannel {
               c.child("quartz_stream").error(map, "must differ from piezo_stream");
             }
             if (!ch.tacho_stream.empty() && ch.scenario.name != "mine-runup") {
-              c.child("tacho_stream").error(map["tacho_stream"],
-                                            "only the mine-runup scenario has a tacho");
+              c.child("tacho_stream")
+                  .error(map["tacho_stream"], "only the mine-runup scenario has a tacho");
             }
           });
       return sc;
@@ -478,8 +478,8 @@ class SimulatedSource final : public SourcePlugin {
           feeds.push_back(std::make_unique<PrecomputedFeed>(spec, slots[2 * c], slots[2 * c + 1],
                                                             settings_.precompute_s));
         } else {
-          feeds.push_back(
-              std::make_unique<ScenarioFeed>(spec, slots[2 * c], slots[2 * c + 1], tachos[c], step));
+          feeds.push_back(std::make_unique<ScenarioFeed>(spec, slots[2 * c], slots[2 * c + 1],
+                                                         tachos[c], step));
         }
       }
     }

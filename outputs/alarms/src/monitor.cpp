@@ -9,10 +9,9 @@ namespace vibfuse::alarms {
 
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr const char* kHealthNames[kHealthCount] = {"stream_stalled",     "low_rate_lost",
-                                                    "drift_out_of_range", "sensors_disagree",
-                                                    "clipping",           "flat_line",
-                                                    "tacho_lost"};
+constexpr const char* kHealthNames[kHealthCount] = {
+    "stream_stalled", "low_rate_lost", "drift_out_of_range", "sensors_disagree",
+    "clipping",       "flat_line",     "tacho_lost"};
 // The machine counts as stopped once the running indicator falls below this share of the
 // threshold, so a machine idling at the threshold does not toggle every window.
 constexpr double kRunningHysteresis = 0.8;

@@ -78,8 +78,8 @@ struct ChannelEngine::Impl {
   };
   std::vector<OrderBand> order_bands;
   // --- shaft speed ---
-  double nominal_speed = kNaN;  // configured shaft_speed_hz
-  double speed = kNaN;          // in use for this window: nominal, or measured (NaN: not found)
+  double nominal_speed = kNaN;   // configured shaft_speed_hz
+  double speed = kNaN;           // in use for this window: nominal, or measured (NaN: not found)
   double external_speed = kNaN;  // from a tacho; finite: replaces speed_search
   bool speed_search = false;
   BinRange speed_bins;

@@ -129,8 +129,9 @@ class OrdersPublisher final : public outputs::Publisher {
       auto& r = *ctx.registry;
       f_.amplitude = &prometheus::BuildGauge()
                           .Name("vibfuse_order_amplitude_m_s2")
-                          .Help("Amplitude (peak) of a tracked order over the last track_revs "
-                                "revolutions, m/s^2")
+                          .Help(
+                              "Amplitude (peak) of a tracked order over the last track_revs "
+                              "revolutions, m/s^2")
                           .Register(r);
       f_.phase = &prometheus::BuildGauge()
                       .Name("vibfuse_order_phase_degrees")
@@ -262,8 +263,8 @@ class OrdersPublisher final : public outputs::Publisher {
   void finished(std::uint32_t channel, Tracked& t, outputs::PublisherContext& ctx) {
     const Transient& tr = t.capture->result();
     const auto& info = infos_[channel];
-    const std::string stem = info.name + "-" + (tr.run_up ? "run_up" : "coast_down") + "-" +
-                             utc_stamp();
+    const std::string stem =
+        info.name + "-" + (tr.run_up ? "run_up" : "coast_down") + "-" + utc_stamp();
     const fs::path dir(cfg_.dir);
     const bool ok = write_file(dir / (stem + ".csv"), to_csv(tr)) &&
                     write_file(dir / (stem + ".json"), to_json(tr, info.name).dump(1) + "\n");

@@ -9,8 +9,9 @@ namespace vibfuse::orders {
 const config::Schema<TachoSettings>& TachoSettings::schema() {
   static const config::Schema<TachoSettings> s = [] {
     config::Schema<TachoSettings> t("tacho");
-    t.field("pulses_per_rev", &TachoSettings::pulses_per_rev,
-            {.doc = "Pulses per shaft revolution (1 for a keyphasor notch).", .min = 1, .max = 1024})
+    t.field(
+         "pulses_per_rev", &TachoSettings::pulses_per_rev,
+         {.doc = "Pulses per shaft revolution (1 for a keyphasor notch).", .min = 1, .max = 1024})
         .field("timeout_s", &TachoSettings::timeout_s,
                {.doc = "No pulse for this long: the tacho is lost (or the machine stopped), s.",
                 .max = 3600.0,
@@ -43,8 +44,10 @@ const config::Schema<TachoSettings>& TachoSettings::schema() {
   return s;
 }
 
-TachoDecoder::TachoDecoder(const TachoSettings& settings, double fs_hz) : cfg_(settings), fs_(fs_hz) {
-  if (!(fs_ > 0) || !std::isfinite(fs_)) throw std::invalid_argument("tacho: sample rate must be > 0");
+TachoDecoder::TachoDecoder(const TachoSettings& settings, double fs_hz)
+    : cfg_(settings), fs_(fs_hz) {
+  if (!(fs_ > 0) || !std::isfinite(fs_))
+    throw std::invalid_argument("tacho: sample rate must be > 0");
   if (cfg_.pulses_per_rev < 1) throw std::invalid_argument("tacho: pulses_per_rev must be >= 1");
   if (cfg_.max_missing < 1) throw std::invalid_argument("tacho: max_missing must be >= 1");
   if (!(cfg_.timeout_s > 0)) throw std::invalid_argument("tacho: timeout_s must be > 0");

@@ -22,9 +22,9 @@ namespace vibfuse::orders {
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-constexpr int kHalfWidth = 4;         // kernel half-width, output samples
-constexpr double kCutoff = 0.8;       // of the angle-domain Nyquist
-constexpr int kTableRes = 1024;       // kernel table points per output sample
+constexpr int kHalfWidth = 4;    // kernel half-width, output samples
+constexpr double kCutoff = 0.8;  // of the angle-domain Nyquist
+constexpr int kTableRes = 1024;  // kernel table points per output sample
 constexpr std::size_t kPulseRing = 1024;
 constexpr std::size_t kMaxResults = 4096;
 constexpr double kPulseLatencyS = 2.0;  // how late pulses may come relative to the samples
@@ -97,7 +97,7 @@ struct OrderTracker::Impl {
   // angle grid
   bool have_ref = false;
   std::uint64_t ref_seq = 0;
-  std::int64_t m = 0;  // next grid index
+  std::int64_t m = 0;         // next grid index
   std::vector<double> y, ty;  // grid values and times (sample index), ring of n_spec
 
   std::vector<std::vector<std::complex<double>>> track_w;  // Hann * e^{-j 2 pi k i / S}
@@ -150,23 +150,26 @@ struct OrderTracker::Impl {
       const double x = static_cast<double>(i) / kTableRes;
       const double a = std::numbers::pi * kCutoff * x;
       const double sinc = x == 0 ? 1.0 : std::sin(a) / a;
-      const double w = x >= kHalfWidth ? 0.0 : 0.5 + 0.5 * std::cos(std::numbers::pi * x / kHalfWidth);
+      const double w =
+          x >= kHalfWidth ? 0.0 : 0.5 + 0.5 * std::cos(std::numbers::pi * x / kHalfWidth);
       kernel[i] = sinc * w;
     }
 
     track_w.assign(cfg.orders.size(), std::vector<std::complex<double>>(n_track));
     for (std::size_t i = 0; i < n_track; ++i) {
-      const double w = 0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(n_track));
+      const double w =
+          0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(n_track));
       track_wsum += w;
       for (std::size_t k = 0; k < cfg.orders.size(); ++k) {
-        track_w[k][i] = std::polar(w, -kTwoPi * cfg.orders[k] * static_cast<double>(i) /
-                                          static_cast<double>(S));
+        track_w[k][i] = std::polar(
+            w, -kTwoPi * cfg.orders[k] * static_cast<double>(i) / static_cast<double>(S));
       }
     }
     const std::size_t ns = static_cast<std::size_t>(cfg.spectrum_revs) * S;
     spec_hann.resize(ns);
     for (std::size_t i = 0; i < ns; ++i) {
-      spec_hann[i] = 0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(ns));
+      spec_hann[i] =
+          0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(ns));
       spec_wsum += spec_hann[i];
     }
     lin.assign(ns, 0.0);
@@ -201,9 +204,7 @@ struct OrderTracker::Impl {
     }
   }
 
-  [[nodiscard]] const Pulse& pulse(std::uint64_t seq) const {
-    return pulses[seq % kPulseRing];
-  }
+  [[nodiscard]] const Pulse& pulse(std::uint64_t seq) const { return pulses[seq % kPulseRing]; }
 
   void add_pulse(const Pulse& p) {
     if (p_count > 0) {
@@ -310,7 +311,8 @@ struct OrderTracker::Impl {
       if (static_cast<std::size_t>(m) % S == 0) {
         const auto revs = static_cast<std::size_t>(m) / S;
         if (static_cast<std::size_t>(m) >= n_track) revolution(revs);
-        if (static_cast<std::size_t>(m) >= lin.size() && revs % spec_hop_revs == 0) spectrum_frame();
+        if (static_cast<std::size_t>(m) >= lin.size() && revs % spec_hop_revs == 0)
+          spectrum_frame();
       }
     }
   }
@@ -328,8 +330,8 @@ struct OrderTracker::Impl {
     const double t_first = ty[base % n_spec];
     const double t_last = ty[(base + n_track - 1) % n_spec];
     r.center_index = 0.5 * (t_first + t_last);
-    r.speed_hz = (static_cast<double>(n_track - 1) / static_cast<double>(S)) /
-                 ((t_last - t_first) / fs);
+    r.speed_hz =
+        (static_cast<double>(n_track - 1) / static_cast<double>(S)) / ((t_last - t_first) / fs);
     for (std::size_t k = 0; k < cfg.orders.size(); ++k) {
       std::complex<double> x{};
       const auto& w = track_w[k];
@@ -405,7 +407,8 @@ struct OrderTracker::Impl {
     const bool towards_right = right >= left;
     const double alpha = amp[k] > 0 ? (towards_right ? right : left) / amp[k] : 0.0;
     const double d = std::clamp((2.0 * alpha - 1.0) / (1.0 + alpha), 0.0, 0.5);
-    const double gain = d == 0 ? 1.0 : std::sin(std::numbers::pi * d) / (std::numbers::pi * d) / (1.0 - d * d);
+    const double gain =
+        d == 0 ? 1.0 : std::sin(std::numbers::pi * d) / (std::numbers::pi * d) / (1.0 - d * d);
     line.order = (static_cast<double>(k) + (towards_right ? d : -d)) * bin;
     line.amplitude = amp[k] / gain;
     return line;

@@ -75,14 +75,14 @@ struct ScenarioInfo {
   double quartz_corner_hz = 0.0;
   /// `mine-runup`: the variable-speed rotor (docs/scenarios.md). Speed cycle: hold low for
   /// hold_s, ramp to high over ramp_s, hold high for hold_s, ramp back down over ramp_s.
-  int tacho_ppr = 0;              ///< pulses per revolution of the simulated tacho; 0 = none
-  double rotor_low_hz = 0.0;      ///< lowest shaft speed, Hz
-  double rotor_high_hz = 0.0;     ///< highest shaft speed, Hz
-  double rotor_ramp_s = 0.0;      ///< s
-  double rotor_hold_s = 0.0;      ///< s
-  double rotor_fn_hz = 0.0;       ///< natural frequency of the single-degree-of-freedom mode, Hz
-  double rotor_zeta = 0.0;        ///< its damping ratio
-  double rotor_peak_m_s2 = 0.0;   ///< 1x acceleration amplitude at r = 1 (quasi-steady), m/s^2
+  int tacho_ppr = 0;                 ///< pulses per revolution of the simulated tacho; 0 = none
+  double rotor_low_hz = 0.0;         ///< lowest shaft speed, Hz
+  double rotor_high_hz = 0.0;        ///< highest shaft speed, Hz
+  double rotor_ramp_s = 0.0;         ///< s
+  double rotor_hold_s = 0.0;         ///< s
+  double rotor_fn_hz = 0.0;          ///< natural frequency of the single-degree-of-freedom mode, Hz
+  double rotor_zeta = 0.0;           ///< its damping ratio
+  double rotor_peak_m_s2 = 0.0;      ///< 1x acceleration amplitude at r = 1 (quasi-steady), m/s^2
   double rotor_unbalance_deg = 0.0;  ///< angle of the unbalance after the keyphasor, degrees
 };
 

@@ -67,7 +67,9 @@ struct TachoCounters {
 class TachoDecoder {
  public:
   /// Most pulses one push() can emit (max_missing interpolated + the pulse itself).
-  [[nodiscard]] std::size_t max_emit() const { return static_cast<std::size_t>(cfg_.max_missing) + 1; }
+  [[nodiscard]] std::size_t max_emit() const {
+    return static_cast<std::size_t>(cfg_.max_missing) + 1;
+  }
 
   TachoDecoder(const TachoSettings& settings, double fs_hz);
 
@@ -102,12 +104,12 @@ class TachoDecoder {
   double last_ = 0.0;
   bool has_last_ = false;
   double last_interval_ = 0.0;
-  double speed_ = kNaN;      // from pulses
-  double clock_ = kNaN;      // newest `now` seen
-  double activity_ = kNaN;   // position of the last pulse, or the first clock seen
+  double speed_ = kNaN;     // from pulses
+  double clock_ = kNaN;     // newest `now` seen
+  double activity_ = kNaN;  // position of the last pulse, or the first clock seen
   std::uint64_t next_seq_ = 0;
-  double wrap_ = 0.0;        // 2^position_bits, 0 = off
-  double wrap_base_ = 0.0;   // added to every position: wraps seen so far times wrap_
+  double wrap_ = 0.0;       // 2^position_bits, 0 = off
+  double wrap_base_ = 0.0;  // added to every position: wraps seen so far times wrap_
   double last_unwrapped_ = kNaN;
   TachoState state_ = TachoState::acquiring;
   TachoCounters counters_;

@@ -26,7 +26,7 @@ struct TrackerSettings {
   int track_revs = 4;        ///< window of the tracked orders' amplitude and phase, revolutions
   int spectrum_revs = 16;    ///< order-spectrum frame, revolutions (resolution 1/spectrum_revs)
   std::vector<double> orders{1.0, 2.0};  ///< tracked orders (1 = 1x)
-  double min_speed_hz = 0.5;  ///< slower: no tracking (pulse intervals too long to hold)
+  double min_speed_hz = 0.5;             ///< slower: no tracking (pulse intervals too long to hold)
   static const config::Schema<TrackerSettings>& schema();
 };
 
@@ -39,9 +39,9 @@ struct OrderValue {
 
 /// One revolution's result: the tracked orders over the last track_revs revolutions.
 struct Revolution {
-  std::int64_t rev = 0;         ///< revolutions since the tracker's reference pulse
-  double center_index = 0.0;    ///< sample index at the middle of the window
-  double speed_hz = 0.0;        ///< mean shaft speed over the window
+  std::int64_t rev = 0;                         ///< revolutions since the tracker's reference pulse
+  double center_index = 0.0;                    ///< sample index at the middle of the window
+  double speed_hz = 0.0;                        ///< mean shaft speed over the window
   std::array<OrderValue, kMaxOrders> orders{};  ///< TrackerSettings::orders order
 };
 
@@ -57,8 +57,8 @@ struct TrackerCounters {
   std::uint64_t angle_samples = 0;  ///< resampled points
   std::uint64_t revolutions = 0;    ///< Revolution results
   std::uint64_t spectra = 0;
-  std::uint64_t restarts = 0;        ///< tracking restarted (sample gap, pulse break, too slow)
-  std::uint64_t late_pulses = 0;     ///< pulses arriving after their samples left the history
+  std::uint64_t restarts = 0;         ///< tracking restarted (sample gap, pulse break, too slow)
+  std::uint64_t late_pulses = 0;      ///< pulses arriving after their samples left the history
   std::uint64_t invalid_windows = 0;  ///< windows holding a non-finite sample (skipped)
 };
 

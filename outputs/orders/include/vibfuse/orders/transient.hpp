@@ -18,10 +18,10 @@ namespace vibfuse::orders {
 
 /// When to capture and how to judge resonances. Plain data.
 struct TransientSettings {
-  double low_hz = 0.0;   ///< range bottom, Hz
-  double high_hz = 0.0;  ///< range top, Hz
+  double low_hz = 0.0;             ///< range bottom, Hz
+  double high_hz = 0.0;            ///< range top, Hz
   std::string direction = "both";  ///< run_up, coast_down or both
-  std::size_t max_rows = 100000;    ///< table rows at most (one per revolution); then it ends
+  std::size_t max_rows = 100000;   ///< table rows at most (one per revolution); then it ends
   /// A peak is a resonance only if the phase changes at least this much across it, degrees.
   double min_phase_change_deg = 90.0;
   /// ... and its amplitude is at least this multiple of the table's median amplitude.
@@ -58,8 +58,8 @@ struct Transient {
 struct TransientCounters {
   std::uint64_t started = 0;
   std::uint64_t completed = 0;
-  std::uint64_t aborted = 0;     ///< the speed turned back, or the tacho was lost
-  std::uint64_t truncated = 0;   ///< ended at max_rows
+  std::uint64_t aborted = 0;    ///< the speed turned back, or the tacho was lost
+  std::uint64_t truncated = 0;  ///< ended at max_rows
 };
 
 /// Watches the speed and records transients. Not thread-safe: one owner thread.
