@@ -111,6 +111,8 @@ class OrdersTest(unittest.TestCase):
         # The critical speed of 1x within 1 % of the mode's 12.5 Hz.
         ones = [r for r in table["resonances"] if r["order"] == 1]
         self.assertEqual(len(ones), 1, table["resonances"])
+        # 2x holds only the floor of mine's other content: no resonance may be made of it.
+        self.assertEqual(len(table["resonances"]), 1, table["resonances"])
         self.assertAlmostEqual(ones[0]["critical_speed_hz"], 12.5, delta=0.125)
         # The 1x curve within 3 % of the formula and its phase within 5 degrees where it stands
         # clear of the rest of mine's content: its bearing impacts (a 6.1 Hz train) and noise

@@ -217,6 +217,7 @@ TEST(RunUp, SdofResonanceCriticalSpeedAmplitudeAndPhase) {
     if (r.order_index == 0) ones.push_back(r);
   }
   ASSERT_EQ(ones.size(), 1U);
+  EXPECT_EQ(ones.size(), result.resonances.size()) << "2x carries no mode: nothing found there";
   EXPECT_NEAR(ones[0].critical_speed_hz, fn, 0.01 * fn);
   EXPECT_NEAR(ones[0].damping_ratio, zeta, 0.2 * zeta);
   EXPECT_GT(ones[0].phase_change_deg, 120.0);

@@ -104,6 +104,12 @@ bool TransientCapture::push(const Revolution& r) {
   return true;
 }
 
+namespace {
+// Rows a resonance's half-power band must hold (one row per revolution): fewer cannot tell a
+// mode from a noise spike.
+constexpr std::size_t kMinBandRows = 5;
+}  // namespace
+
 std::vector<Resonance> find_resonances(const Transient& t, std::size_t order_index,
                                        const TransientSettings& settings) {
   std::vector<Resonance> out;
@@ -184,7 +190,13 @@ std::vector<Resonance> find_resonances(const Transient& t, std::size_t order_ind
     const double below = phase_at(f[p] - 2.0 * bw);
     const double above = phase_at(f[p] + 2.0 * bw);
     const double change = above - below;
-    if (std::abs(change) >= settings.min_phase_change_deg) {
+    // A mode's phase turns by 90 degrees between its half-power points (45 -> 135 for a single
+    // degree of freedom), and its band is resolved by several rows; a noise peak has neither
+    // (its band is a row or two wide and its phase is random).
+    const double half_power_turn = std::abs(phase_at(f2) - phase_at(f1));
+    const bool resolved = r - l - 1 >= kMinBandRows;
+    if (resolved && half_power_turn >= 45.0 && half_power_turn <= 135.0 &&
+        std::abs(change) >= settings.min_phase_change_deg) {
       // Critical speed: where the phase is half-way, searched between the half-power points.
       const double mid = 0.5 * (below + above);
       double fc = f[p];
