@@ -358,6 +358,31 @@ TEST_F(MonitorFixture, SensorFaultSuppressesInsteadOfRaising) {
   EXPECT_EQ(m.alarm_state(rule()), Level::danger);
 }
 
+TEST_F(MonitorFixture, LostTachoIsAHealthAlarmThatLeavesVibrationAlarmsAlone) {
+  // The danger-level sine of SensorFaultSuppressesInsteadOfRaising, with the channel's tacho
+  // lost: tacho_lost is raised, and so is the vibration alarm (the vibration sensors are fine).
+  const double fs = 2560;
+  std::int64_t idx = 0;
+  for (int i = 0; i < 20; ++i, idx += acquisition::kBlockCapacity) {
+    auto b = block(idx, 0, 10.0, fs);
+    b.tacho_state = 3;  // orders::TachoState::lost
+    b.pulses_per_rev = 1;
+    m.on_block(b, i * 0.2);
+  }
+  EXPECT_EQ(m.alarm_names()[kTachoLost], "tacho_lost");
+  EXPECT_TRUE(m.is_health(kTachoLost));
+  EXPECT_EQ(m.alarm_state(kTachoLost), Level::alert);
+  EXPECT_FALSE(m.suppressed());
+  EXPECT_EQ(m.alarm_state(rule()), Level::danger);
+  // Pulses again: cleared. A channel without a tacho (state 0) never raises it.
+  for (int i = 20; i < 25; ++i, idx += acquisition::kBlockCapacity) {
+    auto b = block(idx, 0, 10.0, fs);
+    b.tacho_state = i < 22 ? 1 : 0;
+    m.on_block(b, i * 0.2);
+  }
+  EXPECT_EQ(m.alarm_state(kTachoLost), Level::normal);
+}
+
 TEST_F(MonitorFixture, HealthChecksFromBlockFields) {
   const double fs = 2560;
   auto b = block(0, acquisition::kBlockClipped, 1.0, fs);

@@ -153,8 +153,11 @@ void ChannelMonitor::evaluate(double t_s, std::span<const double> values) {
     if (std::isfinite(speed)) running_by_speed_ = speed >= *cfg_.running.min_speed_hz;
   }
   running_ = running_by_indicator_ && running_by_speed_;
-  suppressed_ = std::any_of(health_.begin(), health_.end(),
-                            [](const AlarmStateMachine& m) { return m.state() != Level::normal; });
+  // A lost tacho says nothing about the vibration sensors: it does not hold their alarms.
+  suppressed_ = false;
+  for (std::size_t h = 0; h < health_.size(); ++h) {
+    if (h != kTachoLost && health_[h].state() != Level::normal) suppressed_ = true;
+  }
   for (std::size_t i = 0; i < rules_.size(); ++i) {
     const Level before = rules_[i].state();
     const bool changed = (!running_ || suppressed_)
