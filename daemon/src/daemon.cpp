@@ -11,6 +11,7 @@
 #include <cmath>
 #include <thread>
 
+#include "tacho_metrics.hpp"
 #include "vibfuse/acquisition/supervise.hpp"
 #include "vibfuse/metrics/source_metrics.hpp"
 #include "vibfuse/web/mount.hpp"
@@ -180,17 +181,7 @@ class MetricsBridge {
                      "Acquisition to fused delay of the newest block (from its last sample).")),
         loops_(counter("vibfuse_fusion_loops_total", "Passes of the fusion loop (heartbeat).")),
         reloads_(counter("vibfuse_config_reloads_total", "Configuration reloads, by result.")),
-        build_info_(gauge("vibfuse_build_info", "Build information; the value is always 1.")),
-        shaft_speed_(gauge("vibfuse_shaft_speed_hz",
-                           "Shaft speed: source=tacho from the channel's pulse stream (0 unless "
-                           "its tacho state is ok); see docs/orders.md")),
-        tacho_state_(
-            gauge("vibfuse_tacho_state", "1 for the channel's tacho state (ok, acquiring, lost)")),
-        tacho_pulses_(counter("vibfuse_tacho_pulses_total",
-                              "Tacho pulses by result (accepted, interpolated, double, "
-                              "backwards, non_finite, jitter, overrun)")),
-        tacho_lost_(counter("vibfuse_tacho_lost_total",
-                            "Times the tacho turned lost (no pulse for timeout_s)")) {
+        build_info_(gauge("vibfuse_build_info", "Build information; the value is always 1."))) {
     build_info_.Add({{"version", version()}}).Set(1);
     hist_ = &loop_time_.Add(
         {}, prometheus::Histogram::BucketBoundaries(EngineStatus::kBucketBounds.begin(),
@@ -210,8 +201,7 @@ class MetricsBridge {
     removers_.clear();
     plugin_series_.clear();
     channels_.clear();
-    tacho_channels_.clear();
-    tachos_.clear();
+    tacho_.clear();
     streams_.clear();
     sources_.clear();
     pubs_.clear();
@@ -248,7 +238,7 @@ class MetricsBridge {
       m.low_updates = &add(low_updates_, l);
       m.degraded_events = &add(degraded_events_, l);
       channels_.push_back(m);
-      if (ec.tacho) bind_tacho(ec, l);
+      if (ec.tacho) tacho_.bind(*ec.tacho, l);
     }
     for (std::size_t i = 0; i < cfg.streams.size() && i < queues.size(); ++i) {
       const Labels l{{"stream", cfg.streams[i].name}};
@@ -268,59 +258,10 @@ class MetricsBridge {
     }
   }
 
-  void bind_tacho(const EngineChannel& ec, const Labels& l) {
-    const auto& st = ec.tacho->status();
-    auto with = [&](const char* k, const char* v) {
-      Labels x = l;
-      x[k] = v;
-      return x;
-    };
-    tacho_channels_.push_back({st, &add(shaft_speed_, with("source", "tacho")),
-                               &add(tacho_state_, with("state", "ok")),
-                               &add(tacho_state_, with("state", "acquiring")),
-                               &add(tacho_state_, with("state", "lost"))});
-    for (const auto& t : tachos_) {
-      if (t.status == st) return;
-    }
-    const Labels sl{{"stream", ec.tacho->stream()}};
-    auto res = [&](const char* r) {
-      Labels x = sl;
-      x["result"] = r;
-      return &add(tacho_pulses_, x);
-    };
-    tachos_.push_back({st, res("accepted"), res("interpolated"), res("double"), res("backwards"),
-                       res("non_finite"), res("jitter"), res("overrun"), &add(tacho_lost_, sl)});
-  }
-
-  void update_tachos() {
-    using metrics::sync_counter;
-    auto d = [](const std::atomic<std::uint64_t>& a) { return static_cast<double>(a.load()); };
-    for (auto& m : tacho_channels_) {
-      const double v = m.status->speed_hz.load();
-      const int state = m.status->state.load();
-      const bool ok = state == static_cast<int>(orders::TachoState::ok);
-      m.speed->Set(ok && std::isfinite(v) ? v : 0.0);  // never NaN (docs/orders.md)
-      m.ok->Set(ok ? 1 : 0);
-      m.acquiring->Set(state == static_cast<int>(orders::TachoState::acquiring) ? 1 : 0);
-      m.lost->Set(state == static_cast<int>(orders::TachoState::lost) ? 1 : 0);
-    }
-    for (auto& m : tachos_) {
-      const TachoStatus& s = *m.status;
-      sync_counter(*m.accepted, d(s.accepted));
-      sync_counter(*m.interpolated, d(s.interpolated));
-      sync_counter(*m.doubles, d(s.double_pulses));
-      sync_counter(*m.backwards, d(s.backwards));
-      sync_counter(*m.non_finite, d(s.non_finite));
-      sync_counter(*m.jitter, d(s.jitter));
-      sync_counter(*m.overrun, d(s.overrun));
-      sync_counter(*m.lost, d(s.lost));
-    }
-  }
-
   void update(const Engine& engine) {
     using metrics::sync_counter;
     auto d = [](const std::atomic<std::uint64_t>& a) { return static_cast<double>(a.load()); };
-    update_tachos();
+    tacho_.update();
     for (auto& m : channels_) {
       const ChannelStatus& s = *m.status;
       m.drift->Set(s.drift.load());
@@ -449,19 +390,7 @@ class MetricsBridge {
   prometheus::Family<prometheus::Counter>& loops_;
   prometheus::Family<prometheus::Counter>& reloads_;
   prometheus::Family<prometheus::Gauge>& build_info_;
-  prometheus::Family<prometheus::Gauge>&shaft_speed_, &tacho_state_;
-  prometheus::Family<prometheus::Counter>&tacho_pulses_, &tacho_lost_;
-  struct TachoChannelMetrics {
-    std::shared_ptr<TachoStatus> status;
-    prometheus::Gauge *speed, *ok, *acquiring, *lost;
-  };
-  struct TachoMetrics {
-    std::shared_ptr<TachoStatus> status;
-    prometheus::Counter *accepted, *interpolated, *doubles, *backwards, *non_finite, *jitter,
-        *overrun, *lost;
-  };
-  std::vector<TachoChannelMetrics> tacho_channels_;
-  std::vector<TachoMetrics> tachos_;
+  TachoMetrics tacho_{reg_};
   prometheus::Histogram* hist_ = nullptr;
   std::vector<std::uint64_t> last_buckets_;
   double last_sum_ = 0.0;

@@ -59,14 +59,14 @@ outputs:
   publishers:
     - name: orders
       type: orders
-      queue_blocks: 16384
+      queue_blocks: 4096
       settings:
         dir: {dir}
         tracking: {{orders: [1, 2]}}
         transient: {{low_hz: 3, high_hz: 24, direction: run_up}}
     - name: monitoring
       type: monitoring
-      queue_blocks: 16384
+      queue_blocks: 4096
       settings:
         indicators: {{shaft_speed_hz: 12, speed_search: {{tolerance: 0.5}}}}
 http: {{listen: "127.0.0.1:{port}"}}

@@ -6,6 +6,8 @@
 // follows the local output spacing, so it is also the anti-alias filter of the angle-domain rate
 // at every speed (cut at 0.8 of the angle Nyquist, usable to a quarter of samples_per_rev); its
 // cost per input sample is constant (2 W taps), whatever the speed.
+// Over 400 lines because the resampler, the per-revolution analysis and the order spectrum share
+// one state (the angle-domain ring and its times); split, that state would have to be exposed.
 #include "vibfuse/orders/tracker.hpp"
 
 #include <unsupported/Eigen/FFT>
