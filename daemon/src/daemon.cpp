@@ -181,7 +181,7 @@ class MetricsBridge {
                      "Acquisition to fused delay of the newest block (from its last sample).")),
         loops_(counter("vibfuse_fusion_loops_total", "Passes of the fusion loop (heartbeat).")),
         reloads_(counter("vibfuse_config_reloads_total", "Configuration reloads, by result.")),
-        build_info_(gauge("vibfuse_build_info", "Build information; the value is always 1."))) {
+        build_info_(gauge("vibfuse_build_info", "Build information; the value is always 1.")) {
     build_info_.Add({{"version", version()}}).Set(1);
     hist_ = &loop_time_.Add(
         {}, prometheus::Histogram::BucketBoundaries(EngineStatus::kBucketBounds.begin(),
