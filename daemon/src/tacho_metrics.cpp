@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "vibfuse/metrics/source_metrics.hpp"
+#include "vibfuse/metrics/counters.hpp"
 
 namespace vibfuse::daemon {
 
