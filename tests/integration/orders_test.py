@@ -12,6 +12,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import unittest
@@ -116,13 +117,14 @@ class OrdersTest(unittest.TestCase):
         self.assertAlmostEqual(ones[0]["critical_speed_hz"], 12.5, delta=0.125)
         # The 1x curve within 3 % of the formula and its phase within 5 degrees where it stands
         # clear of the rest of mine's content: its bearing impacts (a 6.1 Hz train) and noise
-        # leave a floor of about 0.003 m/s^2 in every order bin (see the 2x column), so rows
-        # whose 1x is above 0.1 m/s^2 (from 9 Hz up).
+        # leave a floor of about 0.003 m/s^2 in every order bin (see the 2x column, or
+        # docs/img/bode-runup.png), which alone is 3 % of a 0.1 m/s^2 line: so rows whose 1x is
+        # above 0.2 m/s^2 (from 10 Hz up), where the floor is worth at most 1.5 %.
         worst_amp = worst_phase = 0.0
         worst_at = None
         for r in rows:
             amp, lag = rotor(r["speed_hz"])
-            if amp < 0.1:
+            if amp < 0.2:
                 continue
             if abs(r["amplitude_m_s2"][0] / amp - 1) > worst_amp:
                 worst_at = (r["speed_hz"], r["amplitude_m_s2"][0], amp)
@@ -141,7 +143,7 @@ class OrdersTest(unittest.TestCase):
         self.assertIsNotNone(speed, text)
         self.assertGreater(speed, 1.5)
         self.assertLessEqual(speed, 25.5)
-        self.assertGreater(vt.metric(text, "vibfuse_order_amplitude_m_s2", dict(fan, order="1")), 0)
+        self.assertGreater(vt.metric(text, "vibfuse_order_amplitude_meters_per_second_squared", dict(fan, order="1")), 0)
         self.assertEqual(vt.metric(text, "vibfuse_transient_files_total", {"result": "ok"}), 1.0)
         self.assertAlmostEqual(vt.metric(text, "vibfuse_critical_speed_hz", dict(fan, order="1")),
                                12.5, delta=0.125)
@@ -161,6 +163,11 @@ class OrdersTest(unittest.TestCase):
         self.assertGreater(len(tacho_lines), 10)
         for line in tacho_lines:
             self.assertNotIn("nan", line.lower().split()[-1], line)
+        promtool = shutil.which("promtool")
+        if promtool:  # the lint of every series, the new ones included
+            p = subprocess.run([promtool, "check", "metrics"], input=text, capture_output=True,
+                               text=True, timeout=30)
+            self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
 
 
 if __name__ == "__main__":

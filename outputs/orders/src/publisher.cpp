@@ -128,7 +128,7 @@ class OrdersPublisher final : public outputs::Publisher {
     if (ctx.registry != nullptr) {
       auto& r = *ctx.registry;
       f_.amplitude = &prometheus::BuildGauge()
-                          .Name("vibfuse_order_amplitude_m_s2")
+                          .Name("vibfuse_order_amplitude_meters_per_second_squared")
                           .Help(
                               "Amplitude (peak) of a tracked order over the last track_revs "
                               "revolutions, m/s^2")
