@@ -64,6 +64,7 @@ void TachoLink::publish_status() {
   s.jitter.store(c.jitter, kRelaxed);
   s.lost.store(c.lost, kRelaxed);
   s.restarts.store(c.restarts, kRelaxed);
+  s.wraps.store(c.wraps, kRelaxed);
 }
 
 }  // namespace vibfuse::daemon

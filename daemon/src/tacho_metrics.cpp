@@ -19,7 +19,7 @@ TachoMetrics::TachoMetrics(prometheus::Registry& r)
       pulses_(prometheus::BuildCounter()
                   .Name("vibfuse_tacho_pulses_total")
                   .Help("Tacho pulses by result (accepted, interpolated, double, backwards, "
-                        "non_finite, jitter, overrun)")
+                        "non_finite, jitter, overrun, wrapped)")
                   .Register(r)),
       lost_(prometheus::BuildCounter()
                 .Name("vibfuse_tacho_lost_total")
@@ -54,7 +54,7 @@ void TachoMetrics::bind(const TachoLink& link,
       {"accepted", &st->accepted},     {"interpolated", &st->interpolated},
       {"double", &st->double_pulses},  {"backwards", &st->backwards},
       {"non_finite", &st->non_finite}, {"jitter", &st->jitter},
-      {"overrun", &st->overrun}};
+      {"overrun", &st->overrun},       {"wrapped", &st->wraps}};
   for (const auto& [name, value] : results) {
     prometheus::Labels x = sl;
     x["result"] = name;

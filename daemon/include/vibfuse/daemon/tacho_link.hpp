@@ -23,7 +23,7 @@ struct TachoStatus {
   std::atomic<double> speed_hz{std::numeric_limits<double>::quiet_NaN()};
   std::atomic<int> state{static_cast<int>(orders::TachoState::acquiring)};
   std::atomic<std::uint64_t> raw{0}, accepted{0}, interpolated{0}, double_pulses{0}, backwards{0},
-      non_finite{0}, jitter{0}, lost{0}, restarts{0};
+      non_finite{0}, jitter{0}, lost{0}, restarts{0}, wraps{0};
   /// Pulses a channel missed because it fell more than kRing pulses behind the tacho.
   std::atomic<std::uint64_t> overrun{0};
 };
