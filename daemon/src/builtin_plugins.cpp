@@ -32,6 +32,9 @@
 #ifdef VIBFUSE_HAVE_MQTT
 #include "vibfuse/mqtt/publisher.hpp"
 #endif
+#ifdef VIBFUSE_HAVE_ORDERS_PUBLISHER
+#include "vibfuse/orders/publisher.hpp"
+#endif
 
 namespace vibfuse::daemon {
 
@@ -60,6 +63,9 @@ void register_builtin_plugins(PluginRegistries& registries) {
 #endif
 #ifdef VIBFUSE_HAVE_MQTT
   registries.publishers.push_back(mqtt::mqtt_publisher_descriptor());
+#endif
+#ifdef VIBFUSE_HAVE_ORDERS_PUBLISHER
+  registries.publishers.push_back(orders::orders_publisher_descriptor());
 #endif
   (void)registries;
 }

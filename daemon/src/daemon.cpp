@@ -40,7 +40,8 @@ bool same_backoff(const acquisition::Backoff& a, const acquisition::Backoff& b) 
 }
 bool same_stream(const StreamConfig& a, const StreamConfig& b) {
   return a.name == b.name && a.unit == b.unit && a.rate_hz == b.rate_hz &&
-         a.calibration == b.calibration && a.queue_blocks == b.queue_blocks;
+         a.calibration == b.calibration && a.queue_blocks == b.queue_blocks && a.kind == b.kind &&
+         a.tacho == b.tacho;
 }
 bool same_publisher(const PublisherConfig& a, const PublisherConfig& b) {
   return a.name == b.name && a.type == b.type && a.queue_blocks == b.queue_blocks &&
@@ -270,6 +271,9 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
   std::unordered_map<std::string, const StreamConfig*> cur_streams;
   for (const auto& st : cur.streams) cur_streams.emplace(st.name, &st);
   std::vector<EngineChannel> channels;
+  // One decoder per pulse stream, shared by its channels; rebuilt by every reload (the pulses
+  // waiting in the kept queue are decoded by the new one).
+  std::map<std::string, std::shared_ptr<TachoLink>> tachos;
   for (std::size_t i = 0; i < next.channels.size(); ++i) {
     const ChannelConfig& cc = next.channels[i];
     const StreamConfig& hi = next.streams[stream_id.at(cc.high)];
@@ -278,6 +282,16 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
     ec.info = infos[i];
     ec.high = queues[stream_id[cc.high]].get();
     ec.low = queues[stream_id[cc.low]].get();
+    if (!cc.tacho.empty()) {
+      auto& link = tachos[cc.tacho];
+      if (!link) {
+        const StreamConfig& ts = next.streams[stream_id.at(cc.tacho)];
+        link = std::make_shared<TachoLink>(ts.name, ts.tacho.value_or(orders::TachoSettings{}),
+                                           ts.rate_hz, queues[stream_id.at(cc.tacho)].get());
+      }
+      ec.tacho = link;
+      ec.tacho_cursor = link->end();
+    }
     ec.window_samples = std::max<std::uint64_t>(
         1, static_cast<std::uint64_t>(std::llround(next.outputs.metrics.window_s * hi.rate_hz)));
     if (const auto it = previous_by_name.find(cc.name); it != previous_by_name.end()) {
@@ -328,6 +342,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
       setup.binding.calibration.offset = st.calibration.offset;
       setup.binding.calibration.sign = st.calibration.sign;
       setup.binding.calibration.unit_to_si = unit_to_si(st.unit);
+      if (st.kind == "pulses") setup.binding.calibration = {};  // positions, not a measurement
       setup.queue = queues[it->second].get();
       spec.streams.push_back(std::move(setup));
     }

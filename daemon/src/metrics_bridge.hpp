@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "publisher_host.hpp"
+#include "tacho_metrics.hpp"
 #include "vibfuse/acquisition/host.hpp"
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/engine.hpp"
@@ -108,6 +109,7 @@ class MetricsBridge {
     removers_.clear();
     plugin_series_.clear();
     channels_.clear();
+    tacho_.clear();
     streams_.clear();
     sources_.clear();
     pubs_.clear();
@@ -144,6 +146,7 @@ class MetricsBridge {
       m.low_updates = &add(low_updates_, l);
       m.degraded_events = &add(degraded_events_, l);
       channels_.push_back(m);
+      if (ec.tacho) tacho_.bind(*ec.tacho, l);
     }
     for (std::size_t i = 0; i < cfg.streams.size() && i < queues.size(); ++i) {
       const Labels l{{"stream", cfg.streams[i].name}};
@@ -166,6 +169,7 @@ class MetricsBridge {
   void update(const Engine& engine) {
     using metrics::sync_counter;
     auto d = [](const std::atomic<std::uint64_t>& a) { return static_cast<double>(a.load()); };
+    tacho_.update();
     for (auto& m : channels_) {
       const ChannelStatus& s = *m.status;
       m.drift->Set(s.drift.load());
@@ -294,6 +298,7 @@ class MetricsBridge {
   prometheus::Family<prometheus::Counter>& loops_;
   prometheus::Family<prometheus::Counter>& reloads_;
   prometheus::Family<prometheus::Gauge>& build_info_;
+  TachoMetrics tacho_{reg_};
   prometheus::Histogram* hist_ = nullptr;
   std::vector<std::uint64_t> last_buckets_;
   double last_sum_ = 0.0;

@@ -218,8 +218,9 @@ TEST_F(RecorderTest, SurvivesSigkillMidWriteAndRepairsOnRestart) {
   ASSERT_EQ(files.size(), 1U);
   // Before the repair a reader believes the stale header (refreshed only at the first tick).
   EXPECT_LT(soxi_samples(files[0].second), blocks * 512);
-  // Tear the last sample, as a crash in the middle of write(2) can.
-  {
+  // Tear the last sample, as a crash in the middle of write(2) can, unless the kill already did
+  // (it may cut the write in flight short, even inside a sample).
+  if (std::filesystem::file_size(files[0].second) % 4 == 0) {
     std::ofstream tail(files[0].second, std::ios::app | std::ios::binary);
     tail.write("\x01\x02", 2);
   }
@@ -230,9 +231,17 @@ TEST_F(RecorderTest, SurvivesSigkillMidWriteAndRepairsOnRestart) {
   const auto x = sox_read(files[0].second);
   EXPECT_EQ(soxi_samples(files[0].second), static_cast<long>(x.size()));
   EXPECT_GE(static_cast<std::int64_t>(x.size()), blocks * 512);
-  EXPECT_EQ(x.size() % 512, 0U);  // the torn sample was cut, whole blocks remain
+  // The torn sample was cut: what remains are the child's whole samples, each the one it wrote
+  // (a write the kill cut short leaves part of a block, never a wrong value).
+  // Every sample of a write that returned is intact. In the write the kill interrupted the
+  // kernel may leave zeros where it had not copied the data yet (seen here about once in 15
+  // runs), never anything else.
+  const auto confirmed = static_cast<std::size_t>(blocks) * 512;
   for (std::size_t i = 0; i < x.size(); ++i) {
-    ASSERT_EQ(x[i], static_cast<float>(value(static_cast<std::int64_t>(i)))) << "sample " << i;
+    const auto want = static_cast<float>(value(static_cast<std::int64_t>(i)));
+    if (i >= confirmed && x[i] == 0.0F) continue;
+    ASSERT_EQ(x[i], want) << "sample " << i << " of " << x.size() << "; " << blocks
+                          << " blocks reported written";
   }
   // A second start finds nothing to repair.
   Recorder again(s, chans_, nullptr);

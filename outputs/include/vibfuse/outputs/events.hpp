@@ -39,6 +39,10 @@ enum class EventKind : std::uint16_t {
   /// An operator asked to forget the learned baselines of `channel` (kAllChannels: of every
   /// channel); the monitoring publisher relearns them.
   kRelearn = 12,
+  // 20..29: order tracking (docs/orders.md).
+  /// A run-up (`to` = 1) or coast-down (`to` = 2) capture of `channel` finished and its Bode
+  /// table was written (`name`: the file stem); `from` = resonances found (saturated at 255).
+  kTransient = 20,
 };
 
 /// Event::channel of a command meant for every channel (kAcknowledge).
@@ -82,19 +86,26 @@ struct Event {
 static_assert(std::is_trivially_copyable_v<Event> && sizeof(Event) % 8 == 0);
 
 /// The broadcast ring. Thread-safety: publish() from any number of threads, each Reader from one
-/// thread; all lock-free. Assumes no writer is pre-empted inside publish() while kCapacity other
-/// events are published (a slot would then hold a mix; at alarm rates this cannot happen).
+/// thread; all lock-free. A writer pre-empted inside publish() while kCapacity other events are
+/// published loses its event (counted by the readers), never tears another.
 class EventBus {
  public:
   static constexpr std::uint64_t kCapacity = 1024;
 
-  /// Appends an event. Wait-free: one fetch_add and a few stores; never blocks, never fails.
+  /// Appends an event. Lock-free: one fetch_add, a compare-exchange and a few stores; never
+  /// blocks. A writer claims its slot only if no later ticket holds it and no other writer is in
+  /// it, so two writers never write one slot: a writer pre-empted while kCapacity others were
+  /// published (or one that finds the slot's earlier writer still busy) drops its event, and
+  /// readers count it lost, instead of tearing it.
   void publish(const Event& e) noexcept {
     const std::uint64_t t = head_.fetch_add(1, std::memory_order_relaxed);
     Slot& s = slots_[t % kCapacity];
     const auto w = std::bit_cast<std::array<std::uint64_t, kWords>>(e);
-    s.stamp.store(2 * t + 1, std::memory_order_relaxed);  // odd: being written
-    std::atomic_thread_fence(std::memory_order_release);
+    std::uint64_t cur = s.stamp.load(std::memory_order_relaxed);
+    do {
+      if (cur > 2 * t || (cur & 1U) != 0) return;  // lapped, or its earlier writer still busy
+    } while (!s.stamp.compare_exchange_weak(cur, 2 * t + 1, std::memory_order_relaxed));
+    std::atomic_thread_fence(std::memory_order_release);  // odd (being written) before the words
     for (std::size_t i = 0; i < kWords; ++i) s.words[i].store(w[i], std::memory_order_relaxed);
     s.stamp.store(2 * t + 2, std::memory_order_release);  // even: ticket t complete
   }
@@ -127,7 +138,15 @@ class EventBus {
         const Slot& s = bus_->slots_[next_ % kCapacity];
         const std::uint64_t want = 2 * next_ + 2;
         const std::uint64_t before = s.stamp.load(std::memory_order_acquire);
-        if (before < want) return false;  // its writer has not finished: try at the next poll
+        if (before < want) {
+          // Its writer has not finished: try at the next poll. Unless half the ring has been
+          // published since: then that writer dropped its event (see publish) or is pre-empted
+          // so long that the slot is about to be reused; either way it is lost, not waited for.
+          if (head - next_ <= kCapacity / 2) return false;
+          ++lost_;
+          ++next_;
+          continue;
+        }
         std::array<std::uint64_t, kWords> w{};
         for (std::size_t i = 0; i < kWords; ++i) w[i] = s.words[i].load(std::memory_order_relaxed);
         std::atomic_thread_fence(std::memory_order_acquire);
@@ -142,7 +161,7 @@ class EventBus {
         return true;
       }
     }
-    /// Events this reader lost because it fell more than kCapacity behind.
+    /// Events this reader lost: it fell more than kCapacity behind, or their writer was lapped.
     [[nodiscard]] std::uint64_t lost() const noexcept { return lost_; }
 
    private:
