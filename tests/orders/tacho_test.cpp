@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <vector>
 
@@ -85,7 +86,8 @@ TEST(Tacho, JitterIsCountedAndKept) {
 
 TEST(Tacho, BackwardsAndNonFinitePositionsAreDropped) {
   TachoDecoder d({}, kFs);
-  const auto f = feed(d, {0.0, 100.0, 100.0, 50.0, std::nan(""), INFINITY, 200.0});
+  const auto f = feed(
+      d, {0.0, 100.0, 100.0, 50.0, std::nan(""), std::numeric_limits<double>::infinity(), 200.0});
   EXPECT_EQ(d.counters().backwards, 2U);
   EXPECT_EQ(d.counters().non_finite, 2U);
   EXPECT_EQ(f.pulses.size(), 3U);
