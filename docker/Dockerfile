@@ -18,7 +18,7 @@ ENV DEBIAN_FRONTEND=noninteractive
 RUN apt-get update -q \
  && apt-get install -y -q --no-install-recommends \
       libyaml-cpp0.7 libspdlog1.10 libfmt9 libprometheus-cpp-core1.0 \
-      libmodbus5 libsystemd0 libboost-system1.74.0 libssl3 ca-certificates \
+      libmodbus5 libsystemd0 libboost-system1.74.0 libssl3 libmosquitto1 ca-certificates \
  && rm -rf /var/lib/apt/lists/* \
  && useradd --system --no-create-home --shell /usr/sbin/nologin vibfuse
 COPY docker/vibfused.yaml /etc/vibfuse/vibfused.yaml
