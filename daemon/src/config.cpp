@@ -1,3 +1,7 @@
+// The daemon's configuration model: the section schemas, load_config's cross-checks (streams fed
+// by one source, channels naming existing streams, labels, tachos) and the fusion-parameter
+// mapping. Over 400 lines; splitting the schemas from load_config's cross-checks is listed in
+// issue 15's conventions and not done yet.
 #include "vibfuse/daemon/config.hpp"
 
 #include <algorithm>

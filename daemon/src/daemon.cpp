@@ -1,3 +1,7 @@
+// The daemon's pipeline: building it from a DaemonConfig and moving it to the next one by its
+// difference (what is kept, what must come up first, the rollback), plus housekeeping. Over 400
+// lines because the reload's steps only make sense read in order in one function (apply); the
+// host of one publisher and the metrics table live in publisher_host.hpp / metrics_bridge.hpp.
 #include "vibfuse/daemon/daemon.hpp"
 
 #include <prometheus/counter.h>

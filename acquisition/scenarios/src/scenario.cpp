@@ -1,5 +1,6 @@
 // Scenario generators (docs/scenarios.md). Everything that can allocate happens in the
-// constructors; next() only fills the caller's spans.
+// constructors; next() only fills the caller's spans. Over 400 lines: the scenario table, the
+// shared generator and the mine-runup rotor (a candidate to move out like mine_loads.hpp).
 
 #include "vibfuse/scenarios/scenario.hpp"
 

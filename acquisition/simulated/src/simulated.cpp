@@ -1,5 +1,7 @@
 // The `simulated` source plugin. One plugin instance runs on its host's thread; all buffers are
-// sized in run() before the first sample, so the production loop does not allocate.
+// sized in run() before the first sample, so the production loop does not allocate. Over 400
+// lines: the settings, the three feeds (live scenario, precomputed loop, CSV replay) and the
+// pacing loop share the Stamp and writer plumbing of this one file; the CSV parsing is csv.cpp.
 #include "vibfuse/acquisition/simulated.hpp"
 
 #include <spdlog/spdlog.h>
