@@ -23,7 +23,10 @@ struct Tally {
   bool holes_flagged = true;
 };
 
-void run_stress(std::size_t ring_blocks, std::uint64_t total_samples, unsigned seed) {
+// must_drop: the ring is small enough that the producer's overruns are certain to drop blocks, so
+// the drop path itself is asserted to have run (else the test would pass without exercising it).
+void run_stress(std::size_t ring_blocks, std::uint64_t total_samples, unsigned seed,
+                bool must_drop) {
   StreamQueue q(ring_blocks);
   // Calibration x -> 2x - 1 so that values are checked through calibration too.
   StreamWriter w(0, StreamBinding{"p", 25600.0, Calibration{0.5, 0.5, 1.0, 1.0}}, q);
@@ -101,6 +104,10 @@ void run_stress(std::size_t ring_blocks, std::uint64_t total_samples, unsigned s
   EXPECT_TRUE(t.holes_flagged) << "every hole is flagged kBlockGapBefore";
   EXPECT_EQ(t.holes, t.gaps_flagged) << "no gap flag without a hole";
   EXPECT_EQ(q.counters().published.load(), t.blocks);
+  if (must_drop) {
+    EXPECT_GT(dropped, 0U) << "a 2-block ring overrun drops samples";
+    EXPECT_GT(t.holes, 0U) << "and each drop leaves a hole the consumer sees";
+  }
   std::printf(
       "stress ring=%zu: %llu samples, %llu received, %llu dropped (ring full %llu blocks, "
       "no block %llu times), %llu holes\n",
@@ -119,10 +126,10 @@ std::uint64_t scaled(std::uint64_t n) {
 }
 
 TEST(StreamStress, SmallRingLosesOnlyCountedBlocks) {
-  run_stress(2, scaled(4'000'000), 7);
+  run_stress(2, scaled(4'000'000), 7, /*must_drop=*/true);
 }
 TEST(StreamStress, DefaultRing) {
-  run_stress(kDefaultQueueBlocks, scaled(8'000'000), 11);
+  run_stress(kDefaultQueueBlocks, scaled(8'000'000), 11, /*must_drop=*/false);
 }
 
 }  // namespace
