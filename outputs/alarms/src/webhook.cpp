@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 
 namespace vibfuse::alarms {
@@ -40,54 +41,6 @@ std::string rfc3339(std::chrono::system_clock::time_point t) {
 }
 
 namespace {
-
-// Boost 1.74 has no Boost.JSON and the JSON here is a flat map of strings, so a 20-line escaper
-// beats a new dependency.
-void json_string(std::string& out, const std::string& s) {
-  out += '"';
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    switch (ch) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (c < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += ch;
-        }
-    }
-  }
-  out += '"';
-}
-
-void json_map(std::string& out, const std::map<std::string, std::string>& m) {
-  out += '{';
-  bool first = true;
-  for (const auto& [k, v] : m) {
-    if (!first) out += ',';
-    first = false;
-    json_string(out, k);
-    out += ':';
-    json_string(out, v);
-  }
-  out += '}';
-}
 
 // One POST exchange with a single deadline; runs its own io_context so attempts share nothing.
 class Exchange {
@@ -150,24 +103,16 @@ class Exchange {
 }  // namespace
 
 std::string alertmanager_json(const std::vector<AlertEvent>& alerts) {
-  std::string out = "[";
-  for (std::size_t i = 0; i < alerts.size(); ++i) {
-    const auto& a = alerts[i];
-    if (i > 0) out += ',';
-    out += "{\"labels\":";
-    json_map(out, a.labels);
-    out += ",\"annotations\":";
-    json_map(out, a.annotations);
-    out += ",\"startsAt\":";
-    json_string(out, rfc3339(a.starts_at));
-    if (a.ends_at) {
-      out += ",\"endsAt\":";
-      json_string(out, rfc3339(*a.ends_at));
-    }
-    out += '}';
+  auto out = nlohmann::json::array();
+  for (const auto& a : alerts) {
+    nlohmann::json alert = {{"labels", a.labels},
+                            {"annotations", a.annotations},
+                            {"startsAt", rfc3339(a.starts_at)}};
+    if (a.ends_at) alert["endsAt"] = rfc3339(*a.ends_at);
+    out.push_back(std::move(alert));
   }
-  out += ']';
-  return out;
+  // Labels come from config and may hold any bytes: invalid UTF-8 is replaced, never thrown on.
+  return out.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 HttpResult http_post_json(const std::string& host, const std::string& port,
