@@ -2,10 +2,12 @@
 // precomputed blocks -> stream queues -> fusion thread -> publisher rings), reporting fused
 // samples/s, CPU seconds per second of signal, peak RSS, drops and the p99 acquisition->fused
 // delay (from the acquisition of a block's last sample to the end of its fusion).
-// `--publishers full` adds the shipped example's publishers (monitoring = indicators + alarms,
-// stream = TCP/HTTP waveform servers) and the metrics endpoint, so the figures are those of the
-// whole daemon rather than of the fusion path alone; `monitoring` or `stream` adds one of them
-// (with metrics), to attribute the cost.
+// `--publishers full` adds the shipped examples' publishers (monitoring = indicators with envelope
+// and displacement + alarms, stream = TCP/HTTP waveform servers, recorder = event captures as in
+// config/examples/mine-loads.yaml, in a temporary directory) and the metrics endpoint, so the
+// figures are those of the whole daemon rather than of the fusion path alone; `monitoring`,
+// `stream` or `recorder` adds one of them (with metrics), to attribute the cost.
+// Over 400 lines: the generated configuration, the run and the report are one measurement.
 #ifdef VIBFUSE_BENCH_HAVE_ENGINE
 #include <sys/resource.h>
 
@@ -70,8 +72,8 @@ class LatencyProbe final : public outputs::Publisher {
 };
 
 std::string make_config(int channels, double rate_hz, double seconds, const std::string& speed,
-                        bool monitoring, bool stream, int publisher_queue,
-                        const std::string& monitoring_settings) {
+                        bool monitoring, bool stream, bool recorder, int publisher_queue,
+                        const std::string& monitoring_settings, const std::string& recorder_dir) {
   const int ratio = 128;
   std::string s = "sources:\n";
   // One source per 8 channels, like a gateway with several DAQ modules.
@@ -103,7 +105,7 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   // 64 channels at 51.2 kHz are 6 400 blocks/s: the 256-block default ring is 40 ms, too short
   // for the monitor's per-hop bursts (every channel hops at once); 1024 blocks (160 ms) unless
   // --publisher-queue says otherwise.
-  const bool any = monitoring || stream;
+  const bool any = monitoring || stream || recorder;
   s += any ? "http: {listen: \"127.0.0.1:0\"}\noutputs:\n" : "http: {enabled: false}\noutputs:\n";
   s += "  publishers:\n    - {name: probe, type: latency-probe, queue_blocks: 1024}\n";
   if (monitoring) {
@@ -115,6 +117,11 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
     s += "    - {name: waveforms, type: stream, queue_blocks: " + std::to_string(publisher_queue) +
          ",\n"
          "       settings: {listen: \"127.0.0.1:0\"}}\n";
+  }
+  if (recorder) {
+    s += "    - {name: recorder, type: recorder, queue_blocks: " + std::to_string(publisher_queue) +
+         ",\n       settings: {dir: \"" + recorder_dir +
+         "\", continuous: false, event_pre_s: 2, event_post_s: 3}}\n";
   }
   // The alarms publisher logs every alarm transition; at the end of the run every stream stops
   // and trips `stream_stalled`, so the full set logs errors only.
@@ -181,7 +188,9 @@ int run(const std::vector<std::string>& args) {
   int live_clients = 0;
   // The monitoring publisher's settings as one YAML flow mapping (default: the example's {}),
   // e.g. to measure operating states, learned baselines and spectral alarms (bench/RESULTS.md).
-  std::string monitoring_settings = "{}";
+  // `full` monitors with envelope analysis on (the issue 14 set); `monitoring` alone with the
+  // example's {} unless given.
+  std::string monitoring_settings;
   for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
     if (args[i] == "--channels")
       channels = std::stoi(args[i + 1]);
@@ -208,11 +217,15 @@ int run(const std::vector<std::string>& args) {
   }
   const bool monitoring = publishers == "full" || publishers == "monitoring";
   const bool stream = publishers == "full" || publishers == "stream";
-  if (args.size() % 2 != 0 || (publishers != "probe" && !monitoring && !stream) ||
+  const bool recorder = publishers == "full" || publishers == "recorder";
+  if (monitoring_settings.empty()) {
+    monitoring_settings = publishers == "full" ? "{indicators: {envelope: {enabled: true}}}" : "{}";
+  }
+  if (args.size() % 2 != 0 || (publishers != "probe" && !monitoring && !stream && !recorder) ||
       (live_clients > 0 && !stream) || live_clients < 0 || live_clients > channels) {
     std::fprintf(stderr,
                  "usage: vibfuse-bench daemon [--channels N] [--rate HZ] [--seconds S] "
-                 "[--speed realtime|max] [--publishers probe|full|monitoring|stream] "
+                 "[--speed realtime|max] [--publishers probe|full|monitoring|stream|recorder] "
                  "[--publisher-queue BLOCKS] [--dump CSV] [--live-clients N (with stream)] "
                  "[--monitoring-settings YAML]\n");
     return 2;
@@ -231,11 +244,25 @@ int run(const std::vector<std::string>& args) {
   const double blocks_expected = channels * rate * seconds / 512.0;
   LatencyProbe::delays().assign(static_cast<std::size_t>(blocks_expected * 1.5 + 1024), {});
 
+  // The recorder's directory: fresh, removed at the end (event captures only, none expected).
+  std::filesystem::path recorder_dir;
+  if (recorder) {
+    recorder_dir = std::filesystem::temp_directory_path() /
+                   ("vibfuse-bench-recorder-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(recorder_dir);
+  }
+  struct RemoveDir {
+    std::filesystem::path p;
+    ~RemoveDir() {
+      std::error_code ec;
+      if (!p.empty()) std::filesystem::remove_all(p, ec);
+    }
+  } remove_dir{recorder_dir};
   config::Diagnostics diag("bench");
-  const YAML::Node root =
-      config::load_string(make_config(channels, rate, seconds, speed, monitoring, stream,
-                                      publisher_queue, monitoring_settings),
-                          diag);
+  const YAML::Node root = config::load_string(
+      make_config(channels, rate, seconds, speed, monitoring, stream, recorder, publisher_queue,
+                  monitoring_settings, recorder_dir.string()),
+      diag);
   auto cfg = daemon::load_config(root, diag, reg);
   if (!cfg) {
     std::fprintf(stderr, "%s", diag.to_string().c_str());
@@ -337,9 +364,10 @@ int run(const std::vector<std::string>& args) {
       "vibfuse-bench daemon: %d channels x %.0f Hz (low %.0f Hz), %.1f s of signal, speed %s, "
       "publishers %s\n",
       channels, rate, rate / 128, seconds, speed.c_str(),
-      monitoring && stream ? "full (probe, monitoring, stream; metrics on)"
+      monitoring && stream ? "full (probe, monitoring, stream, recorder; metrics on)"
       : monitoring         ? "probe + monitoring (metrics on)"
       : stream             ? "probe + stream (metrics on)"
+      : recorder           ? "probe + recorder (metrics on)"
                            : "probe only (metrics off)");
   std::printf("  fused samples        %llu of %llu expected\n",
               static_cast<unsigned long long>(n_fused), static_cast<unsigned long long>(expected));
