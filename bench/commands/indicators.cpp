@@ -2,12 +2,13 @@
 // measured on the thread's CPU clock over a long synthetic signal, and the share of one core
 // that N channels need. Usage: vibfuse-bench indicators [--fs HZ] [--seconds S] [--channels N]
 //                                                      [--no-envelope] [--all]
-// --all runs all N channels' monitors side by side (each block goes to every one), so their
-// combined working set (~3 MB each) competes for the caches as in the daemon.
+// --all runs all N channels' monitors side by side (each block goes to every one), sharing one
+// indicators::Workspace and staggered across the hop as in the daemon's monitoring publisher.
 #include <time.h>
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <numbers>
 #include <random>
 #include <string>
@@ -72,7 +73,14 @@ int run(const std::vector<std::string>& args) {
   }
   vibfuse::alarms::AlarmsSettings a;
   std::vector<vibfuse::alarms::ChannelMonitor> monitors;
-  for (int c = 0; c < (all ? channels : 1); ++c) monitors.emplace_back(s, a, fs);
+  // As the monitoring publisher builds them: one shared workspace, channel c at phase c/N.
+  const auto ws = std::make_shared<vibfuse::indicators::Workspace>();
+  const int n_mon = all ? channels : 1;
+  for (int c = 0; c < n_mon; ++c) {
+    monitors.emplace_back(s, a, fs,
+                          vibfuse::indicators::EngineOptions{
+                              ws, static_cast<double>(c) / static_cast<double>(n_mon)});
+  }
   const auto& m = monitors.front();
 
   // A running machine: 1x line, gear mesh, bearing impacts on a resonance, noise.

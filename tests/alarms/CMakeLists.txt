@@ -37,3 +37,8 @@ vibfuse_add_test(monitoring_publisher_states_test
   SOURCES publisher_states_test.cpp
   DEPS vibfuse::alarms prometheus-cpp::core Boost::boost Threads::Threads
   LABELS alarms)
+# Separate binary: it replaces the global operator new to count the monitors' live heap bytes.
+vibfuse_add_test(monitoring_footprint_test
+  SOURCES footprint_test.cpp
+  DEPS vibfuse::alarms prometheus-cpp::core Threads::Threads
+  LABELS alarms)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <utility>
 
 namespace vibfuse::alarms {
 
@@ -29,8 +30,9 @@ std::size_t find_indicator(const std::vector<std::string>& names, const std::str
 }  // namespace
 
 ChannelMonitor::ChannelMonitor(const indicators::IndicatorSettings& ind,
-                               const AlarmsSettings& alarms, double fs_hz)
-    : engine_(ind, fs_hz), cfg_(alarms), fs_(fs_hz) {
+                               const AlarmsSettings& alarms, double fs_hz,
+                               indicators::EngineOptions engine)
+    : engine_(ind, fs_hz, std::move(engine)), cfg_(alarms), fs_(fs_hz) {
   names_ = engine_.names();
   if (!cfg_.spectral.empty()) {
     spectral_.emplace(cfg_.spectral, ind);

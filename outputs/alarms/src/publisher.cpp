@@ -240,14 +240,22 @@ class MonitoringPublisher final : public outputs::Publisher {
         wh_last_.assign(wh_counters_.size(), 0);
       }
     }
+    // One workspace for every channel's engine (they all run on this thread): FFT plans, work
+    // buffers and tables exist once. Channel i of N computes its windows i/N of a hop later than
+    // channel 0, so the windows of all channels do not fall on the same block (issue 14).
+    const auto workspace = std::make_shared<indicators::Workspace>();
+    const std::size_t n_channels = ctx.channels.size();
     for (const auto& info : ctx.channels) {
+      const double phase =
+          static_cast<double>(channels_.size()) / static_cast<double>(std::max<std::size_t>(1, n_channels));
       ChannelState st;
       st.id = info.id;
       st.fs_hz = info.fs_hz;
       st.name = info.name;
       st.labels = info.labels;
       try {
-        st.monitor = std::make_unique<ChannelMonitor>(cfg_.indicators, cfg_.alarms, info.fs_hz);
+        st.monitor = std::make_unique<ChannelMonitor>(cfg_.indicators, cfg_.alarms, info.fs_hz,
+                                                      indicators::EngineOptions{workspace, phase});
       } catch (const std::exception& e) {
         spdlog::error("monitoring: channel {} ({} Hz) not monitored: {}", info.name, info.fs_hz,
                       e.what());

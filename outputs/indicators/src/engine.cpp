@@ -1,14 +1,15 @@
+// Over 400 lines: one channel's indicator pipeline (configuration checks, the short window and
+// its spectrum, speed, envelope, the displacement path) shares one state; its shared buffers and
+// tables are in workspace_impl.hpp.
 #include "vibfuse/indicators/engine.hpp"
-
-// Eigen's FFT module with its default kissfft backend: header-only, MPL2 like the rest of Eigen,
-// mixed-radix (any size with small factors), no FFTW (GPL) to license.
-#include <unsupported/Eigen/FFT>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
+
+#include "workspace_impl.hpp"
 
 namespace vibfuse::indicators {
 
@@ -23,8 +24,40 @@ constexpr int kCicOrder = 4;
 constexpr double kDecimatedOversampling = 8.0;
 // Order of the zero-phase Butterworth magnitude band edges of the displacement band.
 constexpr int kButterworthOrder = 4;
+// Samples are stored as float32 after subtracting a reference (the first sample since the last
+// reset): every indicator is offset-invariant, and float keeps 24 bits of the vibration itself.
+// A sample at or beyond this magnitude (or non-finite) cannot be stored so and invalidates the
+// windows that hold it, like a non-finite one; no accelerometer reads 1e30 m/s^2.
+constexpr double kStorableLimit = 1e30;
+// Table kinds of the workspace cache.
+enum TableKind : int { kHannTable, kTukeyTable, kDisplacementGainTable, kCicTable };
 
-using Complex = std::complex<double>;
+bool storable(double x) {
+  return std::abs(x) < kStorableLimit;  // false for NaN and inf too
+}
+// How many of x[0..n) are not storable; the common all-good case is one branch-free pass.
+std::size_t count_unstorable(const double* x, std::size_t n) {
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < n; ++i) bad += storable(x[i]) ? 0 : 1;
+  return bad;
+}
+// 1 + the position of the last unstorable sample of x[0..n), 0 if none.
+std::size_t last_unstorable(const double* x, std::size_t n) {
+  for (std::size_t i = n; i > 0; --i) {
+    if (!storable(x[i - 1])) return i;
+  }
+  return 0;
+}
+
+std::vector<double> hann_table(std::size_t n) {
+  // Periodic Hann: its sidelobes fall at 18 dB/octave, so a strong running-speed line does not
+  // leak into the velocity band edges or into the envelope band.
+  std::vector<double> w(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    w[i] = 0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(n));
+  }
+  return w;
+}
 
 // Butterworth magnitude responses, applied as real (zero-phase) weights in the frequency domain.
 double butter_highpass(double f, double fc) {
@@ -56,15 +89,23 @@ struct ChannelEngine::Impl {
   EngineCounters counters;
   DefectFrequencies defects;
 
-  Eigen::FFT<double> fft;  // HalfSpectrum for real transforms; complex ones are unaffected
+  std::shared_ptr<Workspace> ws_owner;  // keeps the shared workspace alive
+  Workspace::Impl* ws = nullptr;
+  double hop_phase = 0;
 
   // --- short window ---
   std::size_t n = 0, hop = 0;
-  std::vector<double> ring;  // last n samples (NaN kept as NaN)
-  std::size_t ring_pos = 0, ring_filled = 0, since_hop = 0, ring_nonfinite = 0;
-  std::vector<double> lin, tapered, hann;
+  // The last n samples minus `ref`, float32 (the one copy of the raw window); oldest at ring_pos.
+  std::vector<float> ring;
+  std::size_t ring_pos = 0;
+  double ref = 0;  // subtracted before storing; the first storable sample since reset
+  bool ref_set = false;
+  std::uint64_t total = 0;     // samples since reset
+  std::uint64_t last_bad = 0;  // 1 + index (since reset) of the latest unstorable sample; 0: none
+  std::size_t to_short = 0;    // samples until the next short window is due
+  Table hann;
   double hann_sum = 0, hann_sq_sum = 0;
-  std::vector<Complex> spec;  // n/2+1
+  std::size_t spec_bins = 0;  // n/2+1; the spectrum itself is the workspace's
   struct BinRange {
     std::size_t lo = 0, hi = 0;  // inclusive bins
   };
@@ -89,45 +130,50 @@ struct ChannelEngine::Impl {
   bool envelope = false;
   BinRange env_bins;
   std::size_t env_m = 0;  // envelope frame length after shifting the band to 0 Hz (<= n)
-  std::vector<Complex> zspec, z;
-  std::vector<double> env, env_amp, env_hann;
+  Table env_hann;
   double env_hann_sum = 0, env_hann_sq_sum = 0;
-  std::vector<Complex> env_spec;
   std::size_t env_index = 0;  // position of envelope_rms in values
 
   // --- displacement path ---
   std::size_t decim = 1;  // decimation factor D
   double fs_d = 0;
-  std::vector<double> cic;   // FIR taps of the CIC, normalised to unit DC gain
-  std::vector<double> hist;  // doubled history ring of cic.size() samples
-  std::size_t hist_pos = 0, decim_phase = 0, taint = 0;
-  double last_finite = 0;
+  Table cic;                 // FIR taps of the CIC, normalised to unit DC gain
+  std::size_t taps = 0;      // cic->size()
+  std::vector<double> hist;  // doubled history ring of `taps` input samples
+  std::size_t hist_pos = 0, decim_phase = 0;
+  std::uint64_t in_total = 0;     // input samples since reset, for the taint check
+  std::uint64_t in_last_bad = 0;  // 1 + index of the latest unstorable input sample; 0: none
   std::size_t nd = 0, hop_d = 0;
-  std::vector<double> dring;
-  std::size_t dring_pos = 0, dring_filled = 0, dsince_hop = 0, dring_nonfinite = 0;
-  std::vector<double> dlin, tukey, dgain;
-  std::vector<Complex> dspec;
+  std::vector<float> dring;  // decimated samples minus dref, float32; oldest at dring_pos
+  std::size_t dring_pos = 0;
+  double dref = 0;
+  bool dref_set = false;
+  std::uint64_t dtotal = 0, dlast_bad = 0;  // as total / last_bad, in decimated samples
+  std::size_t to_disp = 0;                  // decimated samples until the next window is due
+  Table tukey, dgain;
 
-  Impl(const IndicatorSettings& s, double fs_hz) : cfg(s), fs(fs_hz) {
+  Impl(const IndicatorSettings& s, double fs_hz, EngineOptions opt)
+      : cfg(s), fs(fs_hz), ws_owner(std::move(opt.workspace)), hop_phase(opt.hop_phase) {
     if (!(fs > 0) || !std::isfinite(fs)) throw std::invalid_argument("sample rate must be > 0");
+    if (!(hop_phase >= 0.0 && hop_phase < 1.0)) {
+      throw std::invalid_argument("hop_phase must be in [0, 1)");
+    }
+    if (!ws_owner) ws_owner = std::make_shared<Workspace>();
+    ws = &ws_owner->impl();
     const double nyq = fs / 2;
-    fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
 
     n = next_fast_fft_size(static_cast<std::size_t>(std::lround(cfg.window_s * fs)));
     if (n < 64) throw std::invalid_argument("window_s holds fewer than 64 samples");
     hop = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(n * (1.0 - cfg.overlap))));
-    ring.assign(n, 0.0);
-    lin.assign(n, 0.0);
-    tapered.assign(n, 0.0);
-    hann.resize(n);
-    // Periodic Hann: its sidelobes fall at 18 dB/octave, so a strong running-speed line does not
-    // leak into the velocity band edges or into the envelope band.
-    for (std::size_t i = 0; i < n; ++i) {
-      hann[i] = 0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(n));
-      hann_sum += hann[i];
-      hann_sq_sum += hann[i] * hann[i];
+    ring.assign(n, 0.0F);
+    hann = ws->table({kHannTable, n, 0, 0, 0, 0}, [this] { return hann_table(n); });
+    for (const double w : *hann) {
+      hann_sum += w;
+      hann_sq_sum += w * w;
     }
-    spec.assign(n / 2 + 1, Complex{});
+    spec_bins = n / 2 + 1;
+    Workspace::Impl::grow(ws->frame, n);
+    Workspace::Impl::grow(ws->spec, spec_bins);
     const double df = fs / static_cast<double>(n);
     auto bins = [&](double lo_hz, double hi_hz, const char* what) {
       if (hi_hz >= nyq) {
@@ -223,18 +269,16 @@ struct ChannelEngine::Impl {
       const std::size_t width = env_bins.hi - env_bins.lo + 1;
       env_m = std::min(n, next_fast_fft_size(std::max<std::size_t>(
                               {2 * width, 2 * static_cast<std::size_t>(max_defect / df) + 8, 64})));
-      zspec.assign(env_m, Complex{});
-      z.assign(env_m, Complex{});
-      env.assign(env_m, 0.0);
-      env_hann.resize(env_m);
-      for (std::size_t i = 0; i < env_m; ++i) {
-        env_hann[i] =
-            0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(env_m));
-        env_hann_sum += env_hann[i];
-        env_hann_sq_sum += env_hann[i] * env_hann[i];
+      Workspace::Impl::grow(ws->zspec, env_m);
+      Workspace::Impl::grow(ws->z, env_m);
+      Workspace::Impl::grow(ws->env, env_m);
+      env_hann = ws->table({kHannTable, env_m, 0, 0, 0, 0}, [this] { return hann_table(env_m); });
+      for (const double w : *env_hann) {
+        env_hann_sum += w;
+        env_hann_sq_sum += w * w;
       }
-      env_spec.assign(env_m / 2 + 1, Complex{});
-      env_amp.assign(env_m / 2 + 1, 0.0);
+      Workspace::Impl::grow(ws->env_spec, env_m / 2 + 1);
+      Workspace::Impl::grow(ws->env_amp, env_m / 2 + 1);
     }
     values.assign(names.size(), kNaN);
 
@@ -247,38 +291,66 @@ struct ChannelEngine::Impl {
         1, static_cast<std::size_t>(
                std::floor(fs / (kDecimatedOversampling * cfg.displacement_high_hz))));
     fs_d = fs / static_cast<double>(decim);
-    cic = {1.0};
-    for (int k = 0; k < kCicOrder; ++k) {
-      std::vector<double> next(cic.size() + decim - 1, 0.0);
-      for (std::size_t i = 0; i < cic.size(); ++i) {
-        for (std::size_t j = 0; j < decim; ++j) next[i + j] += cic[i] / static_cast<double>(decim);
+    cic = ws->table({kCicTable, decim, 0, 0, 0, 0}, [this] {
+      std::vector<double> taps_v = {1.0};
+      for (int k = 0; k < kCicOrder; ++k) {
+        std::vector<double> next(taps_v.size() + decim - 1, 0.0);
+        for (std::size_t i = 0; i < taps_v.size(); ++i) {
+          for (std::size_t j = 0; j < decim; ++j) {
+            next[i + j] += taps_v[i] / static_cast<double>(decim);
+          }
+        }
+        taps_v = std::move(next);
       }
-      cic = std::move(next);
-    }
-    hist.assign(2 * cic.size(), 0.0);
+      return taps_v;
+    });
+    taps = cic->size();
+    hist.assign(2 * taps, 0.0);
     nd =
         next_fast_fft_size(static_cast<std::size_t>(std::lround(cfg.displacement_window_s * fs_d)));
     hop_d = std::max<std::size_t>(
         1, static_cast<std::size_t>(std::lround(cfg.displacement_period_s * fs_d)));
-    dring.assign(nd, 0.0);
-    dlin.assign(nd, 0.0);
-    dspec.assign(nd / 2 + 1, Complex{});
+    dring.assign(nd, 0.0F);
+    Workspace::Impl::grow(ws->frame, nd);
+    Workspace::Impl::grow(ws->dspec, nd / 2 + 1);
     // Tukey window with cosine tapers on the outer sixths: they stop the circular wrap-around of
     // the FFT from injecting a step (which double integration turns into a huge low-frequency
     // error). Peak-to-peak is read only on the middle third, a sixth of the window away from the
     // tapers, because the integrator-plus-high-pass has a long impulse response (its slowest pole
     // decays as exp(-0.38 * 2 pi f_low * t)): what the taper changed must have died out there.
-    tukey.resize(nd);
-    const double taper = static_cast<double>(nd) / 6.0;
-    for (std::size_t i = 0; i < nd; ++i) {
-      const double t = static_cast<double>(std::min(i, nd - 1 - i));
-      tukey[i] = t >= taper ? 1.0 : 0.5 - 0.5 * std::cos(std::numbers::pi * t / taper);
-    }
-    // Frequency-domain gain: double integration (-1/w^2), the band edges, and the inverse of the
-    // CIC's droop (its response is known exactly, so compensating it here costs nothing).
-    dgain.assign(nd / 2 + 1, 0.0);
+    tukey = ws->table({kTukeyTable, nd, 0, 0, 0, 0}, [this] {
+      std::vector<double> w(nd);
+      const double taper = static_cast<double>(nd) / 6.0;
+      for (std::size_t i = 0; i < nd; ++i) {
+        const double t = static_cast<double>(std::min(i, nd - 1 - i));
+        w[i] = t >= taper ? 1.0 : 0.5 - 0.5 * std::cos(std::numbers::pi * t / taper);
+      }
+      return w;
+    });
+    // One table per (size, input rate, decimation, band): channels of the same rate share it.
+    dgain = ws->table({kDisplacementGainTable, nd, fs, static_cast<double>(decim),
+                       cfg.displacement_low_hz, cfg.displacement_high_hz},
+                      [this] { return displacement_gain(); });
+
+    // Run every transform once so kissfft builds its plans and twiddles now, not on the first
+    // real window (push() must not allocate).
+    // With a shared workspace only the first engine of a size builds them; the buffers were
+    // grown above to the largest engine's sizes.
+    compute_short();
+    compute_displacement();
+    if (ws->spec_owner == this) ws->spec_owner = nullptr;  // no window of this channel yet
+    if (ws->env_owner == this) ws->env_owner = nullptr;
+    reset();
+    counters = EngineCounters{};
+  }
+
+  // Frequency-domain gain of the displacement path: double integration (-1/w^2), the band edges,
+  // and the inverse of the CIC's droop (its response is known exactly, so compensating it here
+  // costs nothing).
+  [[nodiscard]] std::vector<double> displacement_gain() const {
+    std::vector<double> g(nd / 2 + 1, 0.0);
     const double dfd = fs_d / static_cast<double>(nd);
-    for (std::size_t k = 1; k < dgain.size(); ++k) {
+    for (std::size_t k = 1; k < g.size(); ++k) {
       const double f = static_cast<double>(k) * dfd;
       const double w = kTwoPi * f;
       const double x = std::numbers::pi * f / fs;
@@ -290,99 +362,152 @@ struct ChannelEngine::Impl {
       }
       const double band =
           butter_highpass(f, cfg.displacement_low_hz) * butter_lowpass(f, cfg.displacement_high_hz);
-      dgain[k] = std::abs(cic_gain) > 1e-6 ? -band / (w * w * cic_gain) : 0.0;
+      g[k] = std::abs(cic_gain) > 1e-6 ? -band / (w * w * cic_gain) : 0.0;
     }
-
-    // Run every transform once so kissfft builds its plans and twiddles now, not on the first
-    // real window (push() must not allocate).
-    compute_short();
-    compute_displacement();
-    reset();
-    counters = EngineCounters{};
+    return g;
   }
 
   void reset() {
-    std::fill(ring.begin(), ring.end(), 0.0);
-    ring_pos = ring_filled = since_hop = ring_nonfinite = 0;
+    // The rings need no clearing: no window is computed before they have been refilled.
+    total = last_bad = 0;
+    ref_set = false;
+    to_short = n + static_cast<std::size_t>(hop_phase * static_cast<double>(hop));
     std::fill(hist.begin(), hist.end(), 0.0);
-    hist_pos = decim_phase = taint = 0;
-    last_finite = 0;
-    std::fill(dring.begin(), dring.end(), 0.0);
-    dring_pos = dring_filled = dsince_hop = dring_nonfinite = 0;
+    hist_pos = decim_phase = 0;
+    in_total = in_last_bad = 0;
+    dtotal = dlast_bad = 0;
+    dref_set = false;
+    to_disp = nd + static_cast<std::size_t>(hop_phase * static_cast<double>(hop_d));
     std::fill(values.begin(), values.end(), kNaN);
     speed = speed_search ? kNaN : nominal_speed;
     ++counters.resets;
   }
 
-  void push_displacement(double x) {
-    if (!std::isfinite(x)) {
-      x = last_finite;  // hold, and taint every output whose FIR support holds this sample
-      taint = cic.size();
-    } else {
-      last_finite = x;
+  // The decimated sample of the current input position: the CIC FIR over the last `taps` inputs
+  // (symmetric taps; four partial sums so the loop vectorises), NaN when its support holds an
+  // unstorable sample.
+  [[nodiscard]] double decimated_sample() const {
+    if (in_last_bad != 0 && in_total - in_last_bad < taps) return kNaN;
+    const double* h = &hist[hist_pos];  // oldest..newest
+    const double* c = cic->data();
+    double acc[4] = {0, 0, 0, 0};
+    std::size_t j = 0;
+    for (; j + 4 <= taps; j += 4) {
+      for (std::size_t q = 0; q < 4; ++q) acc[q] += c[j + q] * h[j + q];
     }
-    const std::size_t l = cic.size();
-    hist[hist_pos] = x;
-    hist[hist_pos + l] = x;  // doubled ring: the last l samples are always contiguous
-    hist_pos = (hist_pos + 1) % l;
-    const bool tainted = taint > 0;
-    if (taint > 0) --taint;
-    if (++decim_phase < decim) return;
-    decim_phase = 0;
-    // hist[hist_pos .. hist_pos+l-1] is oldest..newest; the CIC taps are symmetric.
-    const double* h = &hist[hist_pos];
-    double y = 0;
-    for (std::size_t j = 0; j < l; ++j) y += cic[j] * h[j];
-    if (tainted) y = kNaN;
-    if (!std::isfinite(dring[dring_pos])) --dring_nonfinite;
-    if (!std::isfinite(y)) ++dring_nonfinite;
-    dring[dring_pos] = y;
-    dring_pos = (dring_pos + 1) % nd;
-    if (dring_filled < nd) ++dring_filled;
-    ++dsince_hop;
+    for (; j < taps; ++j) acc[0] += c[j] * h[j];
+    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
+  }
+
+  void push_decimated(double y, PushResult& r) {
+    if (!storable(y)) {
+      dlast_bad = dtotal + 1;
+    } else if (!dref_set) {
+      dref = y;
+      dref_set = true;
+    }
+    dring[dring_pos] = static_cast<float>(y - dref);
+    dring_pos = dring_pos + 1 == nd ? 0 : dring_pos + 1;
+    ++dtotal;
+    if (--to_disp > 0) return;
+    to_disp = hop_d;
+    if (dlast_bad != 0 && dtotal - dlast_bad < nd) {
+      ++counters.invalid_displacement_windows;
+      values[kDisplacementPkPk] = kNaN;
+    } else {
+      compute_displacement();
+    }
+    ++counters.displacement_windows;
+    ++r.displacement_windows;
+  }
+
+  // The displacement path over a block: the inputs go into the doubled history ring in runs that
+  // end where a decimated sample is due.
+  void push_displacement(const double* x, std::size_t m, bool any_bad, PushResult& r) {
+    std::size_t i = 0;
+    while (i < m) {
+      const std::size_t run = std::min(m - i, decim - decim_phase);
+      std::size_t done = 0;
+      while (done < run) {
+        const std::size_t seg = std::min(run - done, taps - hist_pos);
+        double* h0 = &hist[hist_pos];
+        double* h1 = &hist[hist_pos + taps];  // doubled: the last taps samples are contiguous
+        const double* src = x + i + done;
+        for (std::size_t k = 0; k < seg; ++k) h0[k] = h1[k] = src[k];
+        hist_pos = hist_pos + seg == taps ? 0 : hist_pos + seg;
+        done += seg;
+      }
+      if (any_bad) {
+        if (const std::size_t lb = last_unstorable(x + i, run); lb != 0) in_last_bad = in_total + lb;
+      }
+      in_total += run;
+      decim_phase += run;
+      i += run;
+      if (decim_phase == decim) {
+        decim_phase = 0;
+        push_decimated(decimated_sample(), r);
+      }
+    }
+  }
+
+  // The short-window path over a block: into the float ring in runs that end where a window is
+  // due.
+  void push_short(const double* x, std::size_t m, bool any_bad, PushResult& r) {
+    std::size_t i = 0;
+    while (i < m) {
+      const std::size_t run = std::min(m - i, to_short);
+      if (!ref_set) {
+        for (std::size_t k = 0; k < run; ++k) {
+          if (storable(x[i + k])) {
+            ref = x[i + k];
+            ref_set = true;
+            break;
+          }
+        }
+      }
+      std::size_t done = 0;
+      while (done < run) {
+        const std::size_t seg = std::min(run - done, n - ring_pos);
+        float* dst = &ring[ring_pos];
+        const double* src = x + i + done;
+        const double r0 = ref;
+        for (std::size_t k = 0; k < seg; ++k) dst[k] = static_cast<float>(src[k] - r0);
+        ring_pos = ring_pos + seg == n ? 0 : ring_pos + seg;
+        done += seg;
+      }
+      if (any_bad) {
+        if (const std::size_t lb = last_unstorable(x + i, run); lb != 0) last_bad = total + lb;
+      }
+      total += run;
+      to_short -= run;
+      i += run;
+      if (to_short > 0) continue;
+      to_short = hop;
+      if (last_bad != 0 && total - last_bad < n) {
+        ++counters.invalid_short_windows;
+        for (std::size_t v = 0; v < values.size(); ++v) {
+          if (v != kDisplacementPkPk) values[v] = kNaN;
+        }
+        if (speed_search) speed = kNaN;  // not measured in this window
+      } else {
+        compute_short();
+      }
+      ++counters.short_windows;
+      ++r.short_windows;
+    }
   }
 
   PushResult push(std::span<const double> xs) {
     PushResult r;
-    for (double x : xs) {
-      ++counters.samples;
-      if (!std::isfinite(x)) {
-        ++counters.nonfinite_samples;
-        x = kNaN;
-      }
-      if (!std::isfinite(ring[ring_pos])) --ring_nonfinite;
-      if (!std::isfinite(x)) ++ring_nonfinite;
-      ring[ring_pos] = x;
-      ring_pos = (ring_pos + 1) % n;
-      if (ring_filled < n) ++ring_filled;
-      ++since_hop;
-      if (ring_filled == n && since_hop >= hop) {
-        since_hop = 0;
-        if (ring_nonfinite > 0) {
-          ++counters.invalid_short_windows;
-          for (std::size_t i = 0; i < values.size(); ++i) {
-            if (i != kDisplacementPkPk) values[i] = kNaN;
-          }
-          if (speed_search) speed = kNaN;  // not measured in this window
-        } else {
-          compute_short();
-        }
-        ++counters.short_windows;
-        ++r.short_windows;
-      }
-      push_displacement(x);
-      if (dring_filled == nd && dsince_hop >= hop_d) {
-        dsince_hop = 0;
-        if (dring_nonfinite > 0) {
-          ++counters.invalid_displacement_windows;
-          values[kDisplacementPkPk] = kNaN;
-        } else {
-          compute_displacement();
-        }
-        ++counters.displacement_windows;
-        ++r.displacement_windows;
-      }
+    counters.samples += xs.size();
+    const std::size_t bad = count_unstorable(xs.data(), xs.size());
+    if (bad > 0) {
+      for (const double x : xs) counters.nonfinite_samples += std::isfinite(x) ? 0 : 1;
     }
+    // The two paths are independent (each window reads its own ring and writes its own values),
+    // so each takes the whole block in turn.
+    push_short(xs.data(), xs.size(), bad > 0, r);
+    push_displacement(xs.data(), xs.size(), bad > 0, r);
     return r;
   }
 
@@ -390,7 +515,7 @@ struct ChannelEngine::Impl {
     double sum = 0;
     const double df = fs / static_cast<double>(n);
     for (std::size_t k = b.lo; k <= b.hi; ++k) {
-      double p = std::norm(spec[k]);
+      double p = std::norm(ws->spec[k]);
       if (velocity) {
         const double w = kTwoPi * static_cast<double>(k) * df;
         p /= w * w;
@@ -402,31 +527,44 @@ struct ChannelEngine::Impl {
   }
 
   void compute_short() {
-    for (std::size_t i = 0; i < n; ++i) lin[i] = ring[(ring_pos + i) % n];
-    double mean = 0;
-    for (double v : lin) mean += v;
-    mean /= static_cast<double>(n);
-    double m2 = 0, m4 = 0, lo = lin[0], hi = lin[0], peak = 0;
-    for (double v : lin) {
-      const double d = v - mean;
-      const double d2 = d * d;
-      m2 += d2;
-      m4 += d2 * d2;
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-      peak = std::max(peak, std::abs(d));
+    // The ring in time order is [ring_pos, n) then [0, ring_pos): two straight passes each.
+    const float* seg_p[2] = {ring.data() + ring_pos, ring.data()};
+    const std::size_t seg_n[2] = {n - ring_pos, ring_pos};
+    double sum = 0;
+    for (std::size_t g = 0; g < 2; ++g) {
+      for (std::size_t i = 0; i < seg_n[g]; ++i) sum += static_cast<double>(seg_p[g][i]);
+    }
+    const double mean = sum / static_cast<double>(n);
+    double m2 = 0, m4 = 0;
+    double lo = static_cast<double>(ring[ring_pos]), hi = lo;
+    double* frame = ws->frame.data();
+    const double* w = hann->data();
+    std::size_t at = 0;
+    for (std::size_t g = 0; g < 2; ++g) {
+      for (std::size_t i = 0; i < seg_n[g]; ++i, ++at) {
+        const double v = static_cast<double>(seg_p[g][i]);
+        const double d = v - mean;
+        const double d2 = d * d;
+        m2 += d2;
+        m4 += d2 * d2;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+        frame[at] = d * w[at];
+      }
     }
     m2 /= static_cast<double>(n);
     m4 /= static_cast<double>(n);
     const double rms = std::sqrt(m2);
+    // max |x - mean| is at one of the extremes.
+    const double peak = std::max(hi - mean, mean - lo);
     values[kAccRms] = rms;
     values[kAccPeak] = peak;
     values[kAccPeakToPeak] = hi - lo;
     values[kCrestFactor] = rms > 0 ? peak / rms : kNaN;
     values[kKurtosis] = m2 > 0 ? m4 / (m2 * m2) : kNaN;
 
-    for (std::size_t i = 0; i < n; ++i) tapered[i] = (lin[i] - mean) * hann[i];
-    fft.fwd(spec.data(), tapered.data(), static_cast<Eigen::Index>(n));
+    ws->fft.fwd(ws->spec.data(), frame, static_cast<Eigen::Index>(n));
+    ws->spec_owner = this;
     values[kVelocityRms] = std::sqrt(band_power(velocity_bins, true)) * 1e3;
     // The "peak" most transmitters and portable meters display is this derived one (exact for a
     // single tone); a true waveform peak would need an inverse FFT of the integrated band and a
@@ -456,6 +594,7 @@ struct ChannelEngine::Impl {
       apply_speed(df);
       return;
     }
+    const Complex* spec = ws->spec.data();
     std::size_t k = speed_bins.lo;
     for (std::size_t i = speed_bins.lo; i <= speed_bins.hi; ++i) {
       if (std::abs(spec[i]) > std::abs(spec[k])) k = i;
@@ -501,12 +640,18 @@ struct ChannelEngine::Impl {
     // (a frequency shift, which leaves the magnitude alone); the inverse complex FFT is then
     // (x_band + j*Hilbert(x_band)) * e^(-j w_lo t) sampled at env_m points over the frame, and
     // its magnitude the envelope. Scale: Eigen's inverse divides by env_m, the frame's by n.
-    std::fill(zspec.begin(), zspec.end(), Complex{});
+    Complex* zspec = ws->zspec.data();
+    Complex* z = ws->z.data();
+    double* env = ws->env.data();
+    double* env_amp = ws->env_amp.data();
+    const double* eh = env_hann->data();
+    const std::size_t amp_bins = env_m / 2 + 1;
+    std::fill(zspec, zspec + env_m, Complex{});
     const double scale = 2.0 * static_cast<double>(env_m) / static_cast<double>(n);
     for (std::size_t k = env_bins.lo; k <= env_bins.hi && k - env_bins.lo < env_m; ++k) {
-      zspec[k - env_bins.lo] = scale * spec[k];
+      zspec[k - env_bins.lo] = scale * ws->spec[k];
     }
-    fft.inv(z.data(), zspec.data(), static_cast<Eigen::Index>(env_m));
+    ws->fft.inv(z, zspec, static_cast<Eigen::Index>(env_m));
     // The frame was Hann-tapered, so env = w * (true envelope): it is already windowed for its
     // own spectrum, and the taper is divided out of the sums below.
     double env_sum = 0;
@@ -517,15 +662,16 @@ struct ChannelEngine::Impl {
     const double env_mean = env_sum / env_hann_sum;
     double fluct = 0;
     for (std::size_t i = 0; i < env_m; ++i) {
-      const double d = env[i] - env_mean * env_hann[i];
+      const double d = env[i] - env_mean * eh[i];
       fluct += d * d;
     }
     values[env_index] = std::sqrt(fluct / env_hann_sq_sum);
-    for (std::size_t i = 0; i < env_m; ++i) env[i] -= env_mean * env_hann[i];
-    fft.fwd(env_spec.data(), env.data(), static_cast<Eigen::Index>(env_m));
-    for (std::size_t k = 0; k < env_amp.size(); ++k) {
-      env_amp[k] = 2.0 * std::abs(env_spec[k]) / env_hann_sum;  // sine amplitude at bin centre
+    for (std::size_t i = 0; i < env_m; ++i) env[i] -= env_mean * eh[i];
+    ws->fft.fwd(ws->env_spec.data(), env, static_cast<Eigen::Index>(env_m));
+    for (std::size_t k = 0; k < amp_bins; ++k) {
+      env_amp[k] = 2.0 * std::abs(ws->env_spec[k]) / env_hann_sum;  // sine amplitude at bin centre
     }
+    ws->env_owner = this;
     if (cfg.envelope.bearing) {
       const double freqs[4] = {defects.bpfo_hz, defects.bpfi_hz, defects.bsf_hz, defects.ftf_hz};
       const double df = fs / static_cast<double>(n);
@@ -538,7 +684,7 @@ struct ChannelEngine::Impl {
         const double half = std::max(df, f * cfg.envelope.tolerance);
         const auto lo = static_cast<std::size_t>(std::max(1.0, std::floor((f - half) / df)));
         const auto hi =
-            std::min(env_amp.size() - 1, static_cast<std::size_t>(std::ceil((f + half) / df)));
+            std::min(amp_bins - 1, static_cast<std::size_t>(std::ceil((f + half) / df)));
         double best = lo <= hi ? 0.0 : kNaN;
         for (std::size_t k = lo; k <= hi; ++k) best = std::max(best, env_amp[k]);
         values[env_index + 1 + d] = best;
@@ -547,15 +693,27 @@ struct ChannelEngine::Impl {
   }
 
   void compute_displacement() {
-    for (std::size_t i = 0; i < nd; ++i) dlin[i] = dring[(dring_pos + i) % nd];
-    double mean = 0;
-    for (double v : dlin) mean += v;
-    mean /= static_cast<double>(nd);
-    for (std::size_t i = 0; i < nd; ++i) dlin[i] = (dlin[i] - mean) * tukey[i];
-    fft.fwd(dspec.data(), dlin.data(), static_cast<Eigen::Index>(nd));
+    const float* seg_p[2] = {dring.data() + dring_pos, dring.data()};
+    const std::size_t seg_n[2] = {nd - dring_pos, dring_pos};
+    double sum = 0;
+    for (std::size_t g = 0; g < 2; ++g) {
+      for (std::size_t i = 0; i < seg_n[g]; ++i) sum += static_cast<double>(seg_p[g][i]);
+    }
+    const double mean = sum / static_cast<double>(nd);
+    double* dlin = ws->frame.data();
+    const double* w = tukey->data();
+    std::size_t at = 0;
+    for (std::size_t g = 0; g < 2; ++g) {
+      for (std::size_t i = 0; i < seg_n[g]; ++i, ++at) {
+        dlin[at] = (static_cast<double>(seg_p[g][i]) - mean) * w[at];
+      }
+    }
+    Complex* dspec = ws->dspec.data();
+    const double* gain = dgain->data();
+    ws->fft.fwd(dspec, dlin, static_cast<Eigen::Index>(nd));
     dspec[0] = 0;
-    for (std::size_t k = 1; k < dspec.size(); ++k) dspec[k] *= dgain[k];
-    fft.inv(dlin.data(), dspec.data(), static_cast<Eigen::Index>(nd));
+    for (std::size_t k = 1; k <= nd / 2; ++k) dspec[k] *= gain[k];
+    ws->fft.inv(dlin, dspec, static_cast<Eigen::Index>(nd));
     const std::size_t a = nd / 3, b = nd - nd / 3;
     double lo = dlin[a], hi = dlin[a];
     for (std::size_t i = a; i < b; ++i) {
@@ -566,8 +724,12 @@ struct ChannelEngine::Impl {
   }
 };
 
-ChannelEngine::ChannelEngine(const IndicatorSettings& settings, double fs_hz)
-    : impl_(std::make_unique<Impl>(settings, fs_hz)) {}
+Workspace::Workspace() : impl_(std::make_unique<Impl>()) {}
+Workspace::~Workspace() = default;
+
+ChannelEngine::ChannelEngine(const IndicatorSettings& settings, double fs_hz,
+                             EngineOptions options)
+    : impl_(std::make_unique<Impl>(settings, fs_hz, std::move(options))) {}
 ChannelEngine::~ChannelEngine() = default;
 ChannelEngine::ChannelEngine(ChannelEngine&&) noexcept = default;
 ChannelEngine& ChannelEngine::operator=(ChannelEngine&&) noexcept = default;
@@ -600,16 +762,20 @@ std::size_t ChannelEngine::displacement_window_samples() const {
   return impl_->nd;
 }
 double ChannelEngine::spectrum_amplitude(std::size_t k) const {
-  return k < impl_->spec.size() ? 2.0 * std::abs(impl_->spec[k]) / impl_->hann_sum : kNaN;
+  const Impl& m = *impl_;
+  return k < m.spec_bins && m.ws->spec_owner == &m ? 2.0 * std::abs(m.ws->spec[k]) / m.hann_sum
+                                                    : kNaN;
 }
 std::size_t ChannelEngine::spectrum_bins() const {
-  return impl_->spec.size();
+  return impl_->spec_bins;
 }
 double ChannelEngine::spectrum_bin_hz() const {
   return impl_->fs / static_cast<double>(impl_->n);
 }
 std::span<const double> ChannelEngine::envelope_spectrum() const {
-  return impl_->env_amp;
+  const Impl& m = *impl_;
+  if (!m.envelope || m.ws->env_owner != &m) return {};
+  return {m.ws->env_amp.data(), m.env_m / 2 + 1};
 }
 double ChannelEngine::envelope_bin_hz() const {
   return impl_->fs / static_cast<double>(impl_->n);

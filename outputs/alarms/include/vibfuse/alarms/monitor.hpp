@@ -58,8 +58,10 @@ struct MonitorCounters {
 /// back-logged stream is judged exactly as live; only the stall check uses arrival time.
 class ChannelMonitor {
  public:
+  /// `engine` shares the indicator engine's workspace with the other channels of the owner
+  /// thread and staggers its windows (indicators::EngineOptions).
   ChannelMonitor(const indicators::IndicatorSettings& ind, const AlarmsSettings& alarms,
-                 double fs_hz);
+                 double fs_hz, indicators::EngineOptions engine = {});
 
   /// A fused block of this channel, received at now_s (arrival, for the stall check).
   void on_block(const outputs::FusedBlock& block, double now_s);

@@ -2,6 +2,8 @@
 // Condition indicators of one channel, computed from fused acceleration samples (m/s^2).
 // Pure computation: no threads, no I/O, no logging; every buffer and FFT plan is sized in the
 // constructor, so push() never allocates. Method and accuracy: docs/indicators.md.
+// Memory: a channel keeps its two sample rings (float32) and its values; FFT plans, work
+// buffers and constant tables live in a Workspace that the engines of one thread may share.
 
 #include <complex>
 #include <cstdint>
@@ -11,6 +13,7 @@
 #include <vector>
 
 #include "vibfuse/indicators/settings.hpp"
+#include "vibfuse/indicators/workspace.hpp"
 
 namespace vibfuse::indicators {
 
@@ -45,11 +48,22 @@ struct EngineCounters {
   std::uint64_t speed_not_found = 0;  ///< speed_search: windows without a line near nominal
 };
 
-/// Computes every indicator of one channel. Not thread-safe: one owner thread.
+/// How an engine shares and schedules its work. Plain data.
+struct EngineOptions {
+  /// Shared with the other engines of the owner thread; null: the engine makes its own.
+  std::shared_ptr<Workspace> workspace;
+  /// Delays every short and displacement window by this fraction of its hop, [0, 1): engines of
+  /// many channels fed the same blocks then do not all compute in the same instant (the
+  /// monitoring publisher gives channel i of N the phase i/N).
+  double hop_phase = 0.0;
+};
+
+/// Computes every indicator of one channel. Not thread-safe: one owner thread (and every engine
+/// sharing its Workspace has the same one).
 /// The constructor validates settings against the sample rate and throws std::invalid_argument.
 class ChannelEngine {
  public:
-  ChannelEngine(const IndicatorSettings& settings, double fs_hz);
+  ChannelEngine(const IndicatorSettings& settings, double fs_hz, EngineOptions options = {});
   ~ChannelEngine();
   ChannelEngine(ChannelEngine&&) noexcept;
   ChannelEngine& operator=(ChannelEngine&&) noexcept;
@@ -75,11 +89,15 @@ class ChannelEngine {
   [[nodiscard]] double displacement_rate_hz() const;
   [[nodiscard]] std::size_t displacement_window_samples() const;
   /// Amplitude envelope spectrum of the latest window (m/s^2 per bin, Hann amplitude-corrected);
-  /// empty when envelope analysis is off. Bin k is at k * envelope_bin_hz().
+  /// empty when envelope analysis is off, before the first window, or once another engine of a
+  /// shared Workspace has computed one (read it right after push()). Bin k is at
+  /// k * envelope_bin_hz().
   [[nodiscard]] std::span<const double> envelope_spectrum() const;
   [[nodiscard]] double envelope_bin_hz() const;
   /// Sine amplitude (m/s^2, Hann amplitude-corrected) of acceleration bin k of the latest short
   /// window, k in [0, spectrum_bins()); bin k is at k * spectrum_bin_hz(). For spectral alarms.
+  /// NaN before the first window and once another engine of a shared Workspace has computed one
+  /// (the spectrum is a shared work buffer: read it right after push()).
   [[nodiscard]] double spectrum_amplitude(std::size_t k) const;
   [[nodiscard]] std::size_t spectrum_bins() const;
   [[nodiscard]] double spectrum_bin_hz() const;

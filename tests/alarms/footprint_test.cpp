@@ -1,0 +1,133 @@
+// The monitoring publisher's memory per channel (issue 14): the global operator new is replaced
+// by one that keeps the live heap bytes, and the publisher is set up with 1 and with 9 channels
+// of 51.2 kHz (envelope analysis on, metrics registered); what the 8 extra channels hold, each,
+// must stay within the budget. A channel's own state is its two float32 sample rings (1 s short
+// window, 60 s of the decimated displacement signal): ~400 KiB; FFT plans, work buffers and
+// tables are shared (indicators::Workspace). Before the workspace it was 5.6 MiB.
+#include <malloc.h>
+
+#include <gtest/gtest.h>
+#include <prometheus/registry.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <stop_token>
+#include <string>
+
+#include "vibfuse/alarms/publisher.hpp"
+#include "vibfuse/config/schema.hpp"
+#include "vibfuse/outputs/events.hpp"
+
+// GCC sees the replacement delete free() what the replacement new malloc()ed through inlined
+// std::allocator and cannot tell they pair up; they do.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+
+namespace {
+std::atomic<std::int64_t> g_live_bytes{0};
+
+void* counted(void* p) {
+  if (p == nullptr) throw std::bad_alloc();
+  g_live_bytes.fetch_add(static_cast<std::int64_t>(malloc_usable_size(p)),
+                         std::memory_order_relaxed);
+  return p;
+}
+void release(void* p) noexcept {
+  if (p == nullptr) return;
+  g_live_bytes.fetch_sub(static_cast<std::int64_t>(malloc_usable_size(p)),
+                         std::memory_order_relaxed);
+  std::free(p);
+}
+}  // namespace
+
+void* operator new(std::size_t n) {
+  return counted(std::malloc(n == 0 ? 1 : n));
+}
+void* operator new[](std::size_t n) {
+  return operator new(n);
+}
+void* operator new(std::size_t n, std::align_val_t a) {
+  const auto al = static_cast<std::size_t>(a);
+  return counted(std::aligned_alloc(al, (n + al - 1) / al * al));
+}
+void* operator new[](std::size_t n, std::align_val_t a) {
+  return operator new(n, a);
+}
+void operator delete(void* p) noexcept {
+  release(p);
+}
+void operator delete[](void* p) noexcept {
+  release(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  release(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  release(p);
+}
+void operator delete(void* p, std::align_val_t) noexcept {
+  release(p);
+}
+void operator delete[](void* p, std::align_val_t) noexcept {
+  release(p);
+}
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
+  release(p);
+}
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
+  release(p);
+}
+
+namespace vibfuse::alarms {
+namespace {
+
+constexpr double kFs = 51200.0;
+constexpr std::int64_t kBudgetPerChannel = 512 * 1024;  // bytes at 51.2 kHz
+
+// Heap bytes the publisher holds after its setup with `channels` channels of kFs (run() with the
+// stop already requested: setup, then straight out; the monitors stay with the publisher).
+std::int64_t setup_bytes(std::size_t channels) {
+  config::Diagnostics d;
+  const auto node = config::load_string("indicators: {envelope: {enabled: true}}\n", d);
+  auto pub = monitoring_publisher_descriptor().create(config::RawNode{node, "settings"},
+                                                      config::Context{d, "settings"});
+  EXPECT_NE(pub, nullptr) << d.to_string();
+  if (!pub) return 0;
+  auto registry = std::make_unique<prometheus::Registry>();
+  auto bus = std::make_unique<outputs::EventBus>();
+  auto ctx = std::make_unique<outputs::PublisherContext>();
+  for (std::size_t c = 0; c < channels; ++c) {
+    ctx->channels.push_back(
+        outputs::ChannelInfo{static_cast<std::uint32_t>(c), "ch" + std::to_string(c), kFs, {}});
+  }
+  ctx->registry = registry.get();
+  ctx->events = bus.get();
+  std::stop_source stop;
+  stop.request_stop();
+  ctx->stop = stop.get_token();
+  ctx->next = [] { return static_cast<const outputs::FusedBlock*>(nullptr); };
+  const std::int64_t before = g_live_bytes.load();
+  pub->run(*ctx);
+  return g_live_bytes.load() - before;
+}
+
+TEST(MonitoringFootprint, PerChannelAllocationAtSetupStaysWithinBudget) {
+  const std::int64_t one = setup_bytes(1);
+  const std::int64_t nine = setup_bytes(9);
+  ASSERT_GT(one, 0);
+  const std::int64_t per_channel = (nine - one) / 8;
+  RecordProperty("bytes_per_channel", std::to_string(per_channel));
+  RecordProperty("bytes_first_channel", std::to_string(one));
+  // Lower bound: the two rings themselves (51 200 + 48 000 float32) are per channel; a figure
+  // below them would mean the measurement missed the monitors.
+  EXPECT_GE(per_channel, (51200 + 48000) * 4);
+  EXPECT_LE(per_channel, kBudgetPerChannel)
+      << "each channel's monitor holds " << per_channel / 1024 << " KiB at 51.2 kHz (budget "
+      << kBudgetPerChannel / 1024 << " KiB)";
+}
+
+}  // namespace
+}  // namespace vibfuse::alarms
