@@ -32,6 +32,12 @@ constexpr double kStorableLimit = 1e30;
 // Table kinds of the workspace cache.
 enum TableKind : int { kHannTable, kTukeyTable, kDisplacementGainTable, kCicTable };
 
+// |z| as sqrt(re^2 + im^2): std::abs on a complex is hypot(), whose overflow care costs more
+// than the FFTs around it here (16 % of the monitoring thread), for magnitudes of m/s^2.
+double magnitude(const Complex& z) {
+  return std::sqrt(std::norm(z));
+}
+
 bool storable(double x) {
   return std::abs(x) < kStorableLimit;  // false for NaN and inf too
 }
@@ -527,31 +533,52 @@ struct ChannelEngine::Impl {
   }
 
   void compute_short() {
-    // The ring in time order is [ring_pos, n) then [0, ring_pos): two straight passes each.
-    const float* seg_p[2] = {ring.data() + ring_pos, ring.data()};
-    const std::size_t seg_n[2] = {n - ring_pos, ring_pos};
-    double sum = 0;
-    for (std::size_t g = 0; g < 2; ++g) {
-      for (std::size_t i = 0; i < seg_n[g]; ++i) sum += static_cast<double>(seg_p[g][i]);
-    }
-    const double mean = sum / static_cast<double>(n);
-    double m2 = 0, m4 = 0;
-    double lo = static_cast<double>(ring[ring_pos]), hi = lo;
+    // The ring in time order ([ring_pos, n) then [0, ring_pos)) into the double frame, then
+    // straight passes over it with four partial sums each (independent chains: the loops run
+    // at the FPU's throughput instead of its latency).
     double* frame = ws->frame.data();
-    const double* w = hann->data();
-    std::size_t at = 0;
-    for (std::size_t g = 0; g < 2; ++g) {
-      for (std::size_t i = 0; i < seg_n[g]; ++i, ++at) {
-        const double v = static_cast<double>(seg_p[g][i]);
-        const double d = v - mean;
-        const double d2 = d * d;
-        m2 += d2;
-        m4 += d2 * d2;
-        lo = std::min(lo, v);
-        hi = std::max(hi, v);
-        frame[at] = d * w[at];
+    const std::size_t head = n - ring_pos;
+    for (std::size_t i = 0; i < head; ++i) frame[i] = static_cast<double>(ring[ring_pos + i]);
+    for (std::size_t i = 0; i < ring_pos; ++i) frame[head + i] = static_cast<double>(ring[i]);
+    const std::size_t n4 = n / 4 * 4;  // n is even; the tail is at most 3 samples
+    double s4[4] = {0, 0, 0, 0};
+    double lo4[4] = {frame[0], frame[0], frame[0], frame[0]};
+    double hi4[4] = {frame[0], frame[0], frame[0], frame[0]};
+    for (std::size_t i = 0; i < n4; i += 4) {
+      for (std::size_t q = 0; q < 4; ++q) {
+        const double v = frame[i + q];
+        s4[q] += v;
+        lo4[q] = v < lo4[q] ? v : lo4[q];
+        hi4[q] = v > hi4[q] ? v : hi4[q];
       }
     }
+    for (std::size_t i = n4; i < n; ++i) {
+      s4[0] += frame[i];
+      lo4[0] = std::min(lo4[0], frame[i]);
+      hi4[0] = std::max(hi4[0], frame[i]);
+    }
+    const double mean = ((s4[0] + s4[1]) + (s4[2] + s4[3])) / static_cast<double>(n);
+    const double lo = std::min(std::min(lo4[0], lo4[1]), std::min(lo4[2], lo4[3]));
+    const double hi = std::max(std::max(hi4[0], hi4[1]), std::max(hi4[2], hi4[3]));
+    const double* w = hann->data();
+    double m2_4[4] = {0, 0, 0, 0}, m4_4[4] = {0, 0, 0, 0};
+    for (std::size_t i = 0; i < n4; i += 4) {
+      for (std::size_t q = 0; q < 4; ++q) {
+        const double d = frame[i + q] - mean;
+        const double d2 = d * d;
+        m2_4[q] += d2;
+        m4_4[q] += d2 * d2;
+        frame[i + q] = d * w[i + q];
+      }
+    }
+    for (std::size_t i = n4; i < n; ++i) {
+      const double d = frame[i] - mean;
+      m2_4[0] += d * d;
+      m4_4[0] += d * d * d * d;
+      frame[i] = d * w[i];
+    }
+    double m2 = (m2_4[0] + m2_4[1]) + (m2_4[2] + m2_4[3]);
+    double m4 = (m4_4[0] + m4_4[1]) + (m4_4[2] + m4_4[3]);
     m2 /= static_cast<double>(n);
     m4 /= static_cast<double>(n);
     const double rms = std::sqrt(m2);
@@ -597,9 +624,9 @@ struct ChannelEngine::Impl {
     const Complex* spec = ws->spec.data();
     std::size_t k = speed_bins.lo;
     for (std::size_t i = speed_bins.lo; i <= speed_bins.hi; ++i) {
-      if (std::abs(spec[i]) > std::abs(spec[k])) k = i;
+      if (std::norm(spec[i]) > std::norm(spec[k])) k = i;
     }
-    const double a = std::abs(spec[k - 1]), b = std::abs(spec[k]), c = std::abs(spec[k + 1]);
+    const double a = magnitude(spec[k - 1]), b = magnitude(spec[k]), c = magnitude(spec[k + 1]);
     speed = kNaN;
     // Sine amplitude of the peak bin (Hann coherent gain; up to 15 % low between bins).
     const double amplitude = 2.0 * b / hann_sum;
@@ -656,7 +683,7 @@ struct ChannelEngine::Impl {
     // own spectrum, and the taper is divided out of the sums below.
     double env_sum = 0;
     for (std::size_t i = 0; i < env_m; ++i) {
-      env[i] = std::abs(z[i]);
+      env[i] = magnitude(z[i]);
       env_sum += env[i];
     }
     const double env_mean = env_sum / env_hann_sum;
@@ -669,7 +696,7 @@ struct ChannelEngine::Impl {
     for (std::size_t i = 0; i < env_m; ++i) env[i] -= env_mean * eh[i];
     ws->fft.fwd(ws->env_spec.data(), env, static_cast<Eigen::Index>(env_m));
     for (std::size_t k = 0; k < amp_bins; ++k) {
-      env_amp[k] = 2.0 * std::abs(ws->env_spec[k]) / env_hann_sum;  // sine amplitude at bin centre
+      env_amp[k] = 2.0 * magnitude(ws->env_spec[k]) / env_hann_sum;  // sine amplitude at bin centre
     }
     ws->env_owner = this;
     if (cfg.envelope.bearing) {
@@ -763,7 +790,7 @@ std::size_t ChannelEngine::displacement_window_samples() const {
 }
 double ChannelEngine::spectrum_amplitude(std::size_t k) const {
   const Impl& m = *impl_;
-  return k < m.spec_bins && m.ws->spec_owner == &m ? 2.0 * std::abs(m.ws->spec[k]) / m.hann_sum
+  return k < m.spec_bins && m.ws->spec_owner == &m ? 2.0 * magnitude(m.ws->spec[k]) / m.hann_sum
                                                     : kNaN;
 }
 std::size_t ChannelEngine::spectrum_bins() const {
