@@ -259,10 +259,10 @@ int run(const std::vector<std::string>& args) {
     }
   } remove_dir{recorder_dir};
   config::Diagnostics diag("bench");
-  const YAML::Node root = config::load_string(
-      make_config(channels, rate, seconds, speed, monitoring, stream, recorder, publisher_queue,
-                  monitoring_settings, recorder_dir.string()),
-      diag);
+  const YAML::Node root =
+      config::load_string(make_config(channels, rate, seconds, speed, monitoring, stream, recorder,
+                                      publisher_queue, monitoring_settings, recorder_dir.string()),
+                          diag);
   auto cfg = daemon::load_config(root, diag, reg);
   if (!cfg) {
     std::fprintf(stderr, "%s", diag.to_string().c_str());

@@ -246,8 +246,8 @@ class MonitoringPublisher final : public outputs::Publisher {
     const auto workspace = std::make_shared<indicators::Workspace>();
     const std::size_t n_channels = ctx.channels.size();
     for (const auto& info : ctx.channels) {
-      const double phase =
-          static_cast<double>(channels_.size()) / static_cast<double>(std::max<std::size_t>(1, n_channels));
+      const double phase = static_cast<double>(channels_.size()) /
+                           static_cast<double>(std::max<std::size_t>(1, n_channels));
       ChannelState st;
       st.id = info.id;
       st.fs_hz = info.fs_hz;

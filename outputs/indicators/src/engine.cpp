@@ -444,7 +444,8 @@ struct ChannelEngine::Impl {
         done += seg;
       }
       if (any_bad) {
-        if (const std::size_t lb = last_unstorable(x + i, run); lb != 0) in_last_bad = in_total + lb;
+        if (const std::size_t lb = last_unstorable(x + i, run); lb != 0)
+          in_last_bad = in_total + lb;
       }
       in_total += run;
       decim_phase += run;
@@ -754,8 +755,7 @@ struct ChannelEngine::Impl {
 Workspace::Workspace() : impl_(std::make_unique<Impl>()) {}
 Workspace::~Workspace() = default;
 
-ChannelEngine::ChannelEngine(const IndicatorSettings& settings, double fs_hz,
-                             EngineOptions options)
+ChannelEngine::ChannelEngine(const IndicatorSettings& settings, double fs_hz, EngineOptions options)
     : impl_(std::make_unique<Impl>(settings, fs_hz, std::move(options))) {}
 ChannelEngine::~ChannelEngine() = default;
 ChannelEngine::ChannelEngine(ChannelEngine&&) noexcept = default;
@@ -791,7 +791,7 @@ std::size_t ChannelEngine::displacement_window_samples() const {
 double ChannelEngine::spectrum_amplitude(std::size_t k) const {
   const Impl& m = *impl_;
   return k < m.spec_bins && m.ws->spec_owner == &m ? 2.0 * magnitude(m.ws->spec[k]) / m.hann_sum
-                                                    : kNaN;
+                                                   : kNaN;
 }
 std::size_t ChannelEngine::spectrum_bins() const {
   return impl_->spec_bins;
