@@ -350,6 +350,14 @@ struct ChannelEngine::Impl {
     counters = EngineCounters{};
   }
 
+  // A later engine may be allocated where this one was: it must not inherit its spectra.
+  ~Impl() {
+    if (ws->spec_owner == this) ws->spec_owner = nullptr;
+    if (ws->env_owner == this) ws->env_owner = nullptr;
+  }
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+
   // Frequency-domain gain of the displacement path: double integration (-1/w^2), the band edges,
   // and the inverse of the CIC's droop (its response is known exactly, so compensating it here
   // costs nothing).
