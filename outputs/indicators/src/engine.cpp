@@ -1,14 +1,16 @@
 // Over 400 lines: one channel's indicator pipeline (configuration checks, the short window and
-// its spectrum, speed, envelope, the displacement path) shares one state; its shared buffers and
-// tables are in workspace_impl.hpp.
+// its spectrum, speed, envelope) shares one state; the displacement path is displacement.cpp, the
+// shared buffers and tables workspace_impl.hpp.
 #include "vibfuse/indicators/engine.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
+#include "displacement.hpp"
 #include "workspace_impl.hpp"
 
 namespace vibfuse::indicators {
@@ -17,44 +19,18 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-// Order of the CIC (cascaded boxcar) decimator of the displacement path: its nulls sit on every
-// multiple of the decimated rate, which is exactly where aliases into the 0.1 Hz region come from.
-constexpr int kCicOrder = 4;
-// The decimated rate is at least this multiple of displacement_high_hz (aliasing margin).
-constexpr double kDecimatedOversampling = 8.0;
-// Order of the zero-phase Butterworth magnitude band edges of the displacement band.
-constexpr int kButterworthOrder = 4;
-// Samples are stored as float32 after subtracting a reference (the first sample since the last
-// reset): every indicator is offset-invariant, and float keeps 24 bits of the vibration itself.
-// A sample at or beyond this magnitude (or non-finite) cannot be stored so and invalidates the
-// windows that hold it, like a non-finite one; no accelerometer reads 1e30 m/s^2.
-constexpr double kStorableLimit = 1e30;
-// Table kinds of the workspace cache.
-enum TableKind : int { kHannTable, kTukeyTable, kDisplacementGainTable, kCicTable };
-
 // |z| as sqrt(re^2 + im^2): std::abs on a complex is hypot(), whose overflow care costs more
 // than the FFTs around it here (16 % of the monitoring thread), for magnitudes of m/s^2.
 double magnitude(const Complex& z) {
   return std::sqrt(std::norm(z));
 }
 
-bool storable(double x) {
-  return std::abs(x) < kStorableLimit;  // false for NaN and inf too
-}
 // How many of x[0..n) are not storable; the common all-good case is one branch-free pass.
 std::size_t count_unstorable(const double* x, std::size_t n) {
   std::size_t bad = 0;
   for (std::size_t i = 0; i < n; ++i) bad += storable(x[i]) ? 0 : 1;
   return bad;
 }
-// 1 + the position of the last unstorable sample of x[0..n), 0 if none.
-std::size_t last_unstorable(const double* x, std::size_t n) {
-  for (std::size_t i = n; i > 0; --i) {
-    if (!storable(x[i - 1])) return i;
-  }
-  return 0;
-}
-
 std::vector<double> hann_table(std::size_t n) {
   // Periodic Hann: its sidelobes fall at 18 dB/octave, so a strong running-speed line does not
   // leak into the velocity band edges or into the envelope band.
@@ -63,15 +39,6 @@ std::vector<double> hann_table(std::size_t n) {
     w[i] = 0.5 - 0.5 * std::cos(kTwoPi * static_cast<double>(i) / static_cast<double>(n));
   }
   return w;
-}
-
-// Butterworth magnitude responses, applied as real (zero-phase) weights in the frequency domain.
-double butter_highpass(double f, double fc) {
-  if (f <= 0) return 0.0;
-  return 1.0 / std::sqrt(1.0 + std::pow(fc / f, 2 * kButterworthOrder));
-}
-double butter_lowpass(double f, double fc) {
-  return 1.0 / std::sqrt(1.0 + std::pow(f / fc, 2 * kButterworthOrder));
 }
 
 }  // namespace
@@ -140,23 +107,7 @@ struct ChannelEngine::Impl {
   double env_hann_sum = 0, env_hann_sq_sum = 0;
   std::size_t env_index = 0;  // position of envelope_rms in values
 
-  // --- displacement path ---
-  std::size_t decim = 1;  // decimation factor D
-  double fs_d = 0;
-  Table cic;                 // FIR taps of the CIC, normalised to unit DC gain
-  std::size_t taps = 0;      // cic->size()
-  std::vector<double> hist;  // doubled history ring of `taps` input samples
-  std::size_t hist_pos = 0, decim_phase = 0;
-  std::uint64_t in_total = 0;     // input samples since reset, for the taint check
-  std::uint64_t in_last_bad = 0;  // 1 + index of the latest unstorable input sample; 0: none
-  std::size_t nd = 0, hop_d = 0;
-  std::vector<float> dring;  // decimated samples minus dref, float32; oldest at dring_pos
-  std::size_t dring_pos = 0;
-  double dref = 0;
-  bool dref_set = false;
-  std::uint64_t dtotal = 0, dlast_bad = 0;  // as total / last_bad, in decimated samples
-  std::size_t to_disp = 0;                  // decimated samples until the next window is due
-  Table tukey, dgain;
+  std::optional<DisplacementPath> disp;  // made after the checks above it in the constructor
 
   Impl(const IndicatorSettings& s, double fs_hz, EngineOptions opt)
       : cfg(s), fs(fs_hz), ws_owner(std::move(opt.workspace)), hop_phase(opt.hop_phase) {
@@ -288,62 +239,14 @@ struct ChannelEngine::Impl {
     }
     values.assign(names.size(), kNaN);
 
-    // Displacement path: CIC decimation to >= 8x the band's high edge, then a long window.
-    if (cfg.displacement_high_hz * kDecimatedOversampling > fs) {
-      throw std::invalid_argument("displacement_high_hz must be at most fs/8 = " +
-                                  std::to_string(fs / kDecimatedOversampling) + " Hz");
-    }
-    decim = std::max<std::size_t>(
-        1, static_cast<std::size_t>(
-               std::floor(fs / (kDecimatedOversampling * cfg.displacement_high_hz))));
-    fs_d = fs / static_cast<double>(decim);
-    cic = ws->table({kCicTable, decim, 0, 0, 0, 0}, [this] {
-      std::vector<double> taps_v = {1.0};
-      for (int k = 0; k < kCicOrder; ++k) {
-        std::vector<double> next(taps_v.size() + decim - 1, 0.0);
-        for (std::size_t i = 0; i < taps_v.size(); ++i) {
-          for (std::size_t j = 0; j < decim; ++j) {
-            next[i + j] += taps_v[i] / static_cast<double>(decim);
-          }
-        }
-        taps_v = std::move(next);
-      }
-      return taps_v;
-    });
-    taps = cic->size();
-    hist.assign(2 * taps, 0.0);
-    nd =
-        next_fast_fft_size(static_cast<std::size_t>(std::lround(cfg.displacement_window_s * fs_d)));
-    hop_d = std::max<std::size_t>(
-        1, static_cast<std::size_t>(std::lround(cfg.displacement_period_s * fs_d)));
-    dring.assign(nd, 0.0F);
-    Workspace::Impl::grow(ws->frame, nd);
-    Workspace::Impl::grow(ws->dspec, nd / 2 + 1);
-    // Tukey window with cosine tapers on the outer sixths: they stop the circular wrap-around of
-    // the FFT from injecting a step (which double integration turns into a huge low-frequency
-    // error). Peak-to-peak is read only on the middle third, a sixth of the window away from the
-    // tapers, because the integrator-plus-high-pass has a long impulse response (its slowest pole
-    // decays as exp(-0.38 * 2 pi f_low * t)): what the taper changed must have died out there.
-    tukey = ws->table({kTukeyTable, nd, 0, 0, 0, 0}, [this] {
-      std::vector<double> w(nd);
-      const double taper = static_cast<double>(nd) / 6.0;
-      for (std::size_t i = 0; i < nd; ++i) {
-        const double t = static_cast<double>(std::min(i, nd - 1 - i));
-        w[i] = t >= taper ? 1.0 : 0.5 - 0.5 * std::cos(std::numbers::pi * t / taper);
-      }
-      return w;
-    });
-    // One table per (size, input rate, decimation, band): channels of the same rate share it.
-    dgain = ws->table({kDisplacementGainTable, nd, fs, static_cast<double>(decim),
-                       cfg.displacement_low_hz, cfg.displacement_high_hz},
-                      [this] { return displacement_gain(); });
+    disp.emplace(cfg, fs, hop_phase, *ws);
 
     // Run every transform once so kissfft builds its plans and twiddles now, not on the first
     // real window (push() must not allocate).
     // With a shared workspace only the first engine of a size builds them; the buffers were
     // grown above to the largest engine's sizes.
     compute_short();
-    compute_displacement();
+    disp->compute(values[kDisplacementPkPk]);
     if (ws->spec_owner == this) ws->spec_owner = nullptr;  // no window of this channel yet
     if (ws->env_owner == this) ws->env_owner = nullptr;
     reset();
@@ -358,111 +261,15 @@ struct ChannelEngine::Impl {
   Impl(const Impl&) = delete;
   Impl& operator=(const Impl&) = delete;
 
-  // Frequency-domain gain of the displacement path: double integration (-1/w^2), the band edges,
-  // and the inverse of the CIC's droop (its response is known exactly, so compensating it here
-  // costs nothing).
-  [[nodiscard]] std::vector<double> displacement_gain() const {
-    std::vector<double> g(nd / 2 + 1, 0.0);
-    const double dfd = fs_d / static_cast<double>(nd);
-    for (std::size_t k = 1; k < g.size(); ++k) {
-      const double f = static_cast<double>(k) * dfd;
-      const double w = kTwoPi * f;
-      const double x = std::numbers::pi * f / fs;
-      double cic_gain = 1.0;
-      if (decim > 1) {
-        cic_gain = std::pow(
-            std::sin(x * static_cast<double>(decim)) / (static_cast<double>(decim) * std::sin(x)),
-            kCicOrder);
-      }
-      const double band =
-          butter_highpass(f, cfg.displacement_low_hz) * butter_lowpass(f, cfg.displacement_high_hz);
-      g[k] = std::abs(cic_gain) > 1e-6 ? -band / (w * w * cic_gain) : 0.0;
-    }
-    return g;
-  }
-
   void reset() {
     // The rings need no clearing: no window is computed before they have been refilled.
     total = last_bad = 0;
     ref_set = false;
     to_short = n + static_cast<std::size_t>(hop_phase * static_cast<double>(hop));
-    std::fill(hist.begin(), hist.end(), 0.0);
-    hist_pos = decim_phase = 0;
-    in_total = in_last_bad = 0;
-    dtotal = dlast_bad = 0;
-    dref_set = false;
-    to_disp = nd + static_cast<std::size_t>(hop_phase * static_cast<double>(hop_d));
+    disp->reset();
     std::fill(values.begin(), values.end(), kNaN);
     speed = speed_search ? kNaN : nominal_speed;
     ++counters.resets;
-  }
-
-  // The decimated sample of the current input position: the CIC FIR over the last `taps` inputs
-  // (symmetric taps; four partial sums so the loop vectorises), NaN when its support holds an
-  // unstorable sample.
-  [[nodiscard]] double decimated_sample() const {
-    if (in_last_bad != 0 && in_total - in_last_bad < taps) return kNaN;
-    const double* h = &hist[hist_pos];  // oldest..newest
-    const double* c = cic->data();
-    double acc[4] = {0, 0, 0, 0};
-    std::size_t j = 0;
-    for (; j + 4 <= taps; j += 4) {
-      for (std::size_t q = 0; q < 4; ++q) acc[q] += c[j + q] * h[j + q];
-    }
-    for (; j < taps; ++j) acc[0] += c[j] * h[j];
-    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
-  }
-
-  void push_decimated(double y, PushResult& r) {
-    if (!storable(y)) {
-      dlast_bad = dtotal + 1;
-    } else if (!dref_set) {
-      dref = y;
-      dref_set = true;
-    }
-    dring[dring_pos] = static_cast<float>(y - dref);
-    dring_pos = dring_pos + 1 == nd ? 0 : dring_pos + 1;
-    ++dtotal;
-    if (--to_disp > 0) return;
-    to_disp = hop_d;
-    if (dlast_bad != 0 && dtotal - dlast_bad < nd) {
-      ++counters.invalid_displacement_windows;
-      values[kDisplacementPkPk] = kNaN;
-    } else {
-      compute_displacement();
-    }
-    ++counters.displacement_windows;
-    ++r.displacement_windows;
-  }
-
-  // The displacement path over a block: the inputs go into the doubled history ring in runs that
-  // end where a decimated sample is due.
-  void push_displacement(const double* x, std::size_t m, bool any_bad, PushResult& r) {
-    std::size_t i = 0;
-    while (i < m) {
-      const std::size_t run = std::min(m - i, decim - decim_phase);
-      std::size_t done = 0;
-      while (done < run) {
-        const std::size_t seg = std::min(run - done, taps - hist_pos);
-        double* h0 = &hist[hist_pos];
-        double* h1 = &hist[hist_pos + taps];  // doubled: the last taps samples are contiguous
-        const double* src = x + i + done;
-        for (std::size_t k = 0; k < seg; ++k) h0[k] = h1[k] = src[k];
-        hist_pos = hist_pos + seg == taps ? 0 : hist_pos + seg;
-        done += seg;
-      }
-      if (any_bad) {
-        if (const std::size_t lb = last_unstorable(x + i, run); lb != 0)
-          in_last_bad = in_total + lb;
-      }
-      in_total += run;
-      decim_phase += run;
-      i += run;
-      if (decim_phase == decim) {
-        decim_phase = 0;
-        push_decimated(decimated_sample(), r);
-      }
-    }
   }
 
   // The short-window path over a block: into the float ring in runs that end where a window is
@@ -522,7 +329,8 @@ struct ChannelEngine::Impl {
     // The two paths are independent (each window reads its own ring and writes its own values),
     // so each takes the whole block in turn.
     push_short(xs.data(), xs.size(), bad > 0, r);
-    push_displacement(xs.data(), xs.size(), bad > 0, r);
+    r.displacement_windows =
+        disp->push(xs.data(), xs.size(), bad > 0, values[kDisplacementPkPk], counters);
     return r;
   }
 
@@ -727,37 +535,6 @@ struct ChannelEngine::Impl {
       }
     }
   }
-
-  void compute_displacement() {
-    const float* seg_p[2] = {dring.data() + dring_pos, dring.data()};
-    const std::size_t seg_n[2] = {nd - dring_pos, dring_pos};
-    double sum = 0;
-    for (std::size_t g = 0; g < 2; ++g) {
-      for (std::size_t i = 0; i < seg_n[g]; ++i) sum += static_cast<double>(seg_p[g][i]);
-    }
-    const double mean = sum / static_cast<double>(nd);
-    double* dlin = ws->frame.data();
-    const double* w = tukey->data();
-    std::size_t at = 0;
-    for (std::size_t g = 0; g < 2; ++g) {
-      for (std::size_t i = 0; i < seg_n[g]; ++i, ++at) {
-        dlin[at] = (static_cast<double>(seg_p[g][i]) - mean) * w[at];
-      }
-    }
-    Complex* dspec = ws->dspec.data();
-    const double* gain = dgain->data();
-    ws->fft.fwd(dspec, dlin, static_cast<Eigen::Index>(nd));
-    dspec[0] = 0;
-    for (std::size_t k = 1; k <= nd / 2; ++k) dspec[k] *= gain[k];
-    ws->fft.inv(dlin, dspec, static_cast<Eigen::Index>(nd));
-    const std::size_t a = nd / 3, b = nd - nd / 3;
-    double lo = dlin[a], hi = dlin[a];
-    for (std::size_t i = a; i < b; ++i) {
-      lo = std::min(lo, dlin[i]);
-      hi = std::max(hi, dlin[i]);
-    }
-    values[kDisplacementPkPk] = (hi - lo) * 1e6;
-  }
 };
 
 Workspace::Workspace() : impl_(std::make_unique<Impl>()) {}
@@ -791,10 +568,10 @@ std::size_t ChannelEngine::hop_samples() const {
   return impl_->hop;
 }
 double ChannelEngine::displacement_rate_hz() const {
-  return impl_->fs_d;
+  return impl_->disp->rate_hz();
 }
 std::size_t ChannelEngine::displacement_window_samples() const {
-  return impl_->nd;
+  return impl_->disp->window_samples();
 }
 double ChannelEngine::spectrum_amplitude(std::size_t k) const {
   const Impl& m = *impl_;

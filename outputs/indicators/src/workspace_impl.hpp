@@ -7,6 +7,7 @@
 // mixed-radix (any size with small factors), no FFTW (GPL) to license.
 #include <unsupported/Eigen/FFT>
 
+#include <cmath>
 #include <complex>
 #include <functional>
 #include <map>
@@ -20,6 +21,25 @@ namespace vibfuse::indicators {
 
 using Complex = std::complex<double>;
 using Table = std::shared_ptr<const std::vector<double>>;
+
+// Table kinds of the workspace cache.
+enum TableKind : int { kHannTable, kTukeyTable, kDisplacementGainTable, kCicTable };
+
+// Samples are stored as float32 after subtracting a reference (the first sample since the last
+// reset): every indicator is offset-invariant, and float keeps 24 bits of the vibration itself.
+// A sample at or beyond this magnitude (or non-finite) cannot be stored so and invalidates the
+// windows that hold it, like a non-finite one; no accelerometer reads 1e30 m/s^2.
+constexpr double kStorableLimit = 1e30;
+inline bool storable(double x) {
+  return std::abs(x) < kStorableLimit;  // false for NaN and inf too
+}
+// 1 + the position of the last unstorable sample of x[0..n), 0 if none.
+inline std::size_t last_unstorable(const double* x, std::size_t n) {
+  for (std::size_t i = n; i > 0; --i) {
+    if (!storable(x[i - 1])) return i;
+  }
+  return 0;
+}
 
 struct Workspace::Impl {
   Impl() { fft.SetFlag(Eigen::FFT<double>::HalfSpectrum); }
