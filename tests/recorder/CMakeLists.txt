@@ -17,3 +17,9 @@ vibfuse_add_test(triggered_capture_test
   SOURCES triggered_capture_test.cpp
   DEPS vibfuse::recorder vibfuse::alarms nlohmann_json::nlohmann_json prometheus-cpp::core
   LABELS recorder)
+# The recorder on a disk that fills up (a FileOps seam and RLIMIT_FSIZE) and its retention
+# budgets at every write.
+vibfuse_add_test(recorder_disk_full_test
+  SOURCES disk_full_test.cpp
+  DEPS vibfuse::recorder prometheus-cpp::core
+  LABELS recorder)

@@ -14,8 +14,10 @@
 
 #include <algorithm>
 #include <boost/asio/io_context.hpp>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <map>
@@ -73,6 +75,28 @@ std::string safe_name(const std::string& n) {
 }
 
 /// UTC time as 20261214T153000.123Z (sortable, no characters special to shells).
+/// The `reason` label of a failed file operation.
+const char* error_reason(int err) {
+  switch (err) {
+    case ENOSPC:
+      return "no_space";
+    case EDQUOT:
+      return "quota";
+    case EIO:
+      return "io";
+    case EFBIG:
+      return "file_too_large";
+    case EACCES:
+    case EPERM:
+    case EROFS:
+      return "permission";
+    default:
+      return "other";
+  }
+}
+constexpr const char* kErrorReasons[] = {"no_space",       "quota",      "io",
+                                         "file_too_large", "permission", "other"};
+
 std::string utc_stamp(std::int64_t realtime_ns) {
   const std::time_t secs = static_cast<std::time_t>(realtime_ns / 1'000'000'000);
   const auto ms = static_cast<int>((realtime_ns / 1'000'000) % 1000);
@@ -139,7 +163,16 @@ const config::Schema<RecorderSettings>& RecorderSettings::schema() {
                {.doc = "how late an alarm may reach the recorder and still get its whole "
                        "pre-trigger window (the ring holds event_pre_s plus this), s.",
                 .min = 0.0,
-                .max = 60.0});
+                .max = 60.0})
+        .field("retry_min_s", &RecorderSettings::retry_min_s,
+               {.doc = "after a failed write (disk full, quota, I/O error) recording pauses this "
+                       "long before the next try, doubling on each failure, s.",
+                .min = 0.001,
+                .max = 3600.0})
+        .field("retry_max_s", &RecorderSettings::retry_max_s,
+               {.doc = "the longest pause between retries after failed writes, s.",
+                .min = 0.001,
+                .max = 86400.0});
     return sc;
   }();
   return s;
@@ -157,9 +190,12 @@ struct Recorder::Metrics {
   prometheus::Counter* trig_absorbed;
   prometheus::Counter* trig_ignored;
   prometheus::Counter* trig_lost;
-  prometheus::Counter* errors;
+  prometheus::Counter* trig_failed;
+  std::map<std::string, prometheus::Counter*> errors;  // by reason, all created up front
   prometheus::Counter* lost;
   prometheus::Gauge* bytes;
+  prometheus::Gauge* event_bytes;
+  prometheus::Gauge* degraded;
   explicit Metrics(prometheus::Registry& r) {
     samples = &prometheus::BuildCounter()
                    .Name("vibfuse_recorder_samples_total")
@@ -188,11 +224,12 @@ struct Recorder::Metrics {
     trig_absorbed = &trig.Add({{"outcome", "absorbed"}});
     trig_ignored = &trig.Add({{"outcome", "ignored"}});
     trig_lost = &trig.Add({{"outcome", "lost"}});
-    errors = &prometheus::BuildCounter()
-                  .Name("vibfuse_recorder_write_errors_total")
-                  .Help("Failed file operations (disk full, permissions, ...)")
-                  .Register(r)
-                  .Add({});
+    trig_failed = &trig.Add({{"outcome", "failed"}});
+    auto& err = prometheus::BuildCounter()
+                    .Name("vibfuse_recorder_write_errors_total")
+                    .Help("Failed file operations by reason (no_space, quota, io, ...)")
+                    .Register(r);
+    for (const char* why : kErrorReasons) errors[why] = &err.Add({{"reason", why}});
     lost = &prometheus::BuildCounter()
                 .Name("vibfuse_recorder_lost_samples_total")
                 .Help("Samples not recorded because of write errors")
@@ -203,6 +240,16 @@ struct Recorder::Metrics {
                  .Help("Bytes of continuous recordings on disk")
                  .Register(r)
                  .Add({});
+    event_bytes = &prometheus::BuildGauge()
+                       .Name("vibfuse_recorder_event_bytes")
+                       .Help("Bytes of event captures (WAV and sidecar) on disk")
+                       .Register(r)
+                       .Add({});
+    degraded = &prometheus::BuildGauge()
+                    .Name("vibfuse_recorder_degraded")
+                    .Help("1 while writes fail (disk full, ...) and recording waits to retry")
+                    .Register(r)
+                    .Add({});
   }
 };
 
@@ -214,9 +261,8 @@ struct Recorder::Channel {
   std::uint32_t rate_hz = 0;
   std::string name;
   WavWriter rec;
-  std::int64_t next_index = 0;      // expected first_index of the next block
-  std::int64_t retry_after_ns = 0;  // after a write error, steady ns
-  std::uint64_t max_samples = 0;    // per file, from rotate_period_s
+  std::int64_t next_index = 0;    // expected first_index of the next block
+  std::uint64_t max_samples = 0;  // per file, from rotate_period_s
   // Event capture: the pre-trigger ring (float32, as written; pre_n + the allowed event delay),
   // holding the pre_filled contiguous samples that end at next_index, and the running capture.
   std::vector<float> pre;
@@ -254,8 +300,8 @@ struct Recorder::Channel {
 };
 
 Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channels,
-                   prometheus::Registry* registry)
-    : s_(std::move(s)), info_(std::move(channels)) {
+                   prometheus::Registry* registry, FileOps* ops)
+    : s_(std::move(s)), info_(std::move(channels)), ops_(ops) {
   if (registry == nullptr) {
     own_registry_ = std::make_shared<prometheus::Registry>();
     registry = own_registry_.get();
@@ -282,7 +328,22 @@ Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channel
     c->pre_n = static_cast<std::size_t>(std::llround(s_.event_pre_s * ci.fs_hz));
     c->pre.assign(
         c->pre_n + static_cast<std::size_t>(std::llround(s_.event_max_delay_s * ci.fs_hz)), 0.0F);
+    if (ops_ != nullptr) {
+      c->rec.use(*ops_);
+      c->ev.use(*ops_);
+    }
     ch_.push_back(std::move(c));
+  }
+  // Retention acts on closed files; the open ones (one per channel) must fit beside them.
+  std::uint64_t open_max = 0;
+  for (const auto& c : ch_) {
+    if (c->enabled) open_max += std::min(s_.rotate_bytes, kWavHeaderBytes + 4 * c->max_samples);
+  }
+  if (s_.continuous && open_max > s_.retention_bytes) {
+    spdlog::warn(
+        "recorder: retention_bytes {} is below the {} bytes the open files can reach; "
+        "the budget cannot be held",
+        s_.retention_bytes, open_max);
   }
   std::error_code ec;
   fs::create_directories(fs::path(s_.dir) / "events", ec);
@@ -320,13 +381,21 @@ void Recorder::scan_existing() {
         spdlog::warn("recorder: repaired header of {} (left by a crash)", e.path().string());
       }
       std::error_code ec2;
-      const auto size = fs::file_size(e.path(), ec2);
+      auto size = fs::file_size(e.path(), ec2);
+      if (events) {
+        std::error_code none;  // a capture's sidecar counts with it
+        const auto side = fs::file_size(sidecar_path(e.path().string()), none);
+        if (!none) size += side;
+      }
       found.push_back({fs::last_write_time(e.path(), ec2), Closed{e.path().string(), size}});
     }
     std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
       return a.first != b.first ? a.first < b.first : a.second.path < b.second.path;
     });
-    for (auto& f : found) (events ? closed_events_ : closed_recordings_).push_back(f.second);
+    for (auto& f : found) {
+      (events ? closed_events_ : closed_recordings_).push_back(f.second);
+      (events ? closed_ev_bytes_ : closed_rec_bytes_) += f.second.bytes;
+    }
   }
 }
 
@@ -337,12 +406,11 @@ void Recorder::open_recording(Channel& c, const outputs::FusedBlock& b) {
           .string();
   std::string err;
   if (!c.rec.open(path, c.rate_hz, err)) {
-    ++stats_.write_errors;
-    m_->errors->Increment();
-    c.retry_after_ns = clock_ns(CLOCK_MONOTONIC) + 1'000'000'000;
-    spdlog::error("recorder: cannot create {}; retrying in 1 s", err);
+    if (!degraded_) spdlog::error("recorder: cannot create {}", err);
+    count_error(c.rec.last_errno(), true);
     return;
   }
+  open_rec_bytes_ += c.rec.file_bytes();
   ++stats_.files_opened;
   m_->opened->Increment();
 }
@@ -351,26 +419,74 @@ void Recorder::close_recording(Channel& c) {
   if (!c.rec.is_open()) return;
   const std::string path = c.rec.path();
   const auto bytes = c.rec.file_bytes();
+  open_rec_bytes_ -= bytes;
+  if (c.rec.samples() == 0) {
+    c.rec.discard();  // a header alone (its first write failed) is no recording
+    return;
+  }
   c.rec.close();
   closed_recordings_.push_back({path, bytes});
+  closed_rec_bytes_ += bytes;
   enforce_retention();
+}
+
+void Recorder::count_error(int err, bool degrade) {
+  ++stats_.write_errors;
+  if (err == ENOSPC || err == EDQUOT) ++stats_.no_space_errors;
+  m_->errors.at(error_reason(err))->Increment();
+  if (!degrade) return;
+  const auto now = clock_ns(CLOCK_MONOTONIC);
+  if (!degraded_) {
+    degraded_ = true;
+    degraded_since_ns_ = now;
+    lost_at_degrade_ = stats_.samples_lost;
+    backoff_s_ = s_.retry_min_s;
+    m_->degraded->Set(1.0);
+    spdlog::error("recorder: writes to {} fail ({}); recording paused, retrying in {} s", s_.dir,
+                  std::strerror(err), backoff_s_);
+  } else {
+    backoff_s_ = std::min(backoff_s_ * 2.0, s_.retry_max_s);
+    spdlog::warn("recorder: retry failed ({}); next in {} s", std::strerror(err), backoff_s_);
+  }
+  retry_at_ns_ = now + static_cast<std::int64_t>(backoff_s_ * 1e9);
+}
+
+void Recorder::write_ok() {
+  if (!degraded_) return;
+  degraded_ = false;
+  ++stats_.recoveries;
+  m_->degraded->Set(0.0);
+  spdlog::info("recorder: writing again after {:.1f} s; {} samples were not recorded meanwhile",
+               static_cast<double>(clock_ns(CLOCK_MONOTONIC) - degraded_since_ns_) * 1e-9,
+               stats_.samples_lost - lost_at_degrade_);
+}
+
+bool Recorder::may_write() const {
+  return !degraded_ || clock_ns(CLOCK_MONOTONIC) >= retry_at_ns_;
 }
 
 bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t position,
                            std::int64_t trigger_time_ns, TriggerReason why) {
-  ++stats_.events_started;
-  m_->events->Increment();
+  auto failed = [&] {
+    if (why != TriggerReason::kThreshold) {  // threshold captures are no bus trigger
+      ++stats_.triggers_failed;
+      m_->trig_failed->Increment();
+    }
+    return false;
+  };
+  if (!may_write()) return failed();
   const std::string path = (fs::path(s_.dir) / "events" /
                             (c.name + "-" + utc_stamp(trigger_time_ns + realtime_offset_ns_) + "-" +
                              std::to_string(trigger_index) + "-" + reason_name(why) + ".wav"))
                                .string();
   std::string err;
   if (!c.ev.open(path, c.rate_hz, err)) {
-    ++stats_.write_errors;
-    m_->errors->Increment();
-    spdlog::error("recorder: event capture: {}", err);
-    return false;
+    if (!degraded_) spdlog::error("recorder: event capture: {}", err);
+    count_error(c.ev.last_errno(), true);
+    return failed();
   }
+  ++stats_.events_started;
+  m_->events->Increment();
   spdlog::info("recorder: event capture ({}) on {} -> {}", reason_name(why), c.name, path);
   c.ev_trigger_index = trigger_index;
   c.ev_trigger_time_ns = trigger_time_ns + realtime_offset_ns_;
@@ -412,10 +528,15 @@ bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t 
       left -= k;
     }
     if (!ok) {
-      ++stats_.write_errors;
-      m_->errors->Increment();
+      // Without its pre-trigger part the capture is not what it says: remove it.
+      if (!degraded_) spdlog::error("recorder: event capture {}: write failed", path);
+      count_error(c.ev.last_errno(), true);
+      c.ev.discard();
+      return failed();
     }
+    write_ok();
   }
+  open_ev_bytes_ += c.ev.file_bytes();
   c.post_left = static_cast<std::uint64_t>(
       std::max<std::int64_t>(0, trigger_index + post_n - std::max(position, trigger_index)));
   if (c.post_left == 0) finish_event(c);
@@ -476,20 +597,31 @@ void Recorder::add_lost_triggers(std::uint64_t n) {
 void Recorder::finish_event(Channel& c) {
   if (!c.ev.is_open()) return;
   const std::string path = c.ev.path();
-  const auto bytes = c.ev.file_bytes();
+  auto bytes = c.ev.file_bytes();
+  open_ev_bytes_ -= bytes;
+  if (c.ev.samples() == 0) {  // nothing was captured (its first write failed)
+    c.ev.discard();
+    c.post_left = 0;
+    return;
+  }
   c.side.samples = c.ev.samples();
   c.ev.close();
   c.post_left = 0;
   ++stats_.events_written;
   std::string err;
-  if (write_sidecar(path, c.side, err)) {
+  const bool side_ok = write_sidecar(path, c.side, err);
+  const int side_errno = errno;
+  if (side_ok) {
     ++stats_.sidecars_written;
+    std::error_code none;
+    const auto side = fs::file_size(sidecar_path(path), none);
+    if (!none) bytes += side;
   } else {
-    ++stats_.write_errors;
-    m_->errors->Increment();
     spdlog::error("recorder: capture sidecar: {}", err);
+    count_error(side_errno, false);
   }
   closed_events_.push_back({path, bytes});
+  closed_ev_bytes_ += bytes;
   announce_capture(c, path);
   enforce_retention();
 }
@@ -525,20 +657,30 @@ void Recorder::consume(const outputs::FusedBlock& b) {
                             c.rec.file_bytes() + 4ULL * b.count > s_.rotate_bytes)) {
       close_recording(c);
     }
-    if (!c.rec.is_open() && clock_ns(CLOCK_MONOTONIC) >= c.retry_after_ns) open_recording(c, b);
-    if (c.rec.is_open()) {
-      if (c.rec.write(b.samples.data(), b.count)) {
-        stats_.samples_written += b.count;
-        m_->samples->Increment(b.count);
-      } else {
-        ++stats_.write_errors;
-        m_->errors->Increment();
-        spdlog::error("recorder: write to {} failed; starting a new file in 1 s", c.rec.path());
-        close_recording(c);
-        c.retry_after_ns = clock_ns(CLOCK_MONOTONIC) + 1'000'000'000;
+    // While degraded, nothing is tried before the backoff has passed: one failure per retry,
+    // not one per block and channel.
+    bool wrote = false;
+    if (!may_write()) {
+      // These samples will be missing, and a WAV file has no timestamps: the file ends here.
+      close_recording(c);
+    } else {
+      if (!c.rec.is_open()) open_recording(c, b);
+      if (c.rec.is_open()) {
+        if (c.rec.write(b.samples.data(), b.count)) {
+          wrote = true;
+          stats_.samples_written += b.count;
+          m_->samples->Increment(b.count);
+          open_rec_bytes_ += 4ULL * b.count;
+          write_ok();
+          if (closed_rec_bytes_ + open_rec_bytes_ > s_.retention_bytes) enforce_retention();
+        } else {
+          if (!degraded_) spdlog::error("recorder: write to {} failed", c.rec.path());
+          count_error(c.rec.last_errno(), true);
+          close_recording(c);  // keeps the samples written so far (a header alone is removed)
+        }
       }
     }
-    if (!c.rec.is_open()) {
+    if (!wrote) {
       stats_.samples_lost += b.count;
       m_->lost->Increment(b.count);
     }
@@ -556,14 +698,27 @@ void Recorder::consume(const outputs::FusedBlock& b) {
   while (i < n) {
     if (c.ev.is_open()) {
       const auto k = static_cast<std::size_t>(std::min<std::uint64_t>(n - i, c.post_left));
-      if (!c.ev.write(x + i, k)) {
-        ++stats_.write_errors;
-        m_->errors->Increment();
-      }
       // The captured samples also feed the ring so back-to-back events keep their pre-trigger.
       c.push_pre(x + i, k);
       i += k;
+      const bool can = may_write();
+      if (!can || !c.ev.write(x + i - k, k)) {
+        // An incomplete capture is removed, never left short on disk.
+        if (can) count_error(c.ev.last_errno(), true);
+        spdlog::error("recorder: event capture {} could not be completed; removed", c.ev.path());
+        open_ev_bytes_ -= c.ev.file_bytes();
+        c.ev.discard();
+        c.post_left = 0;
+        if (c.ev_reason != TriggerReason::kThreshold) {
+          ++stats_.triggers_failed;
+          m_->trig_failed->Increment();
+        }
+        continue;
+      }
+      open_ev_bytes_ += 4ULL * k;
+      write_ok();
       c.post_left -= k;
+      if (closed_ev_bytes_ + open_ev_bytes_ > s_.event_retention_bytes) enforce_retention();
       if (c.post_left == 0) finish_event(c);
       continue;
     }
@@ -621,47 +776,36 @@ void Recorder::tick() {
   last_header_update_ns_ = now;
   realtime_offset_ns_ = clock_ns(CLOCK_REALTIME) - now;
   for (auto& c : ch_) {
-    bool ok = !c->rec.is_open() || c->rec.update_header();
-    ok = (!c->ev.is_open() || c->ev.update_header()) && ok;
-    if (!ok) {
-      ++stats_.write_errors;
-      m_->errors->Increment();
-    }
+    if (c->rec.is_open() && !c->rec.update_header()) count_error(c->rec.last_errno(), false);
+    if (c->ev.is_open() && !c->ev.update_header()) count_error(c->ev.last_errno(), false);
   }
   enforce_retention();
 }
 
 void Recorder::enforce_retention() {
-  auto trim = [this](std::deque<Closed>& files, std::uint64_t open_bytes, std::uint64_t limit) {
-    std::uint64_t total = open_bytes;
-    for (const auto& f : files) total += f.bytes;
-    while (!files.empty() && total > limit) {
+  auto trim = [this](std::deque<Closed>& files, std::uint64_t& closed, std::uint64_t open_bytes,
+                     std::uint64_t limit) {
+    while (!files.empty() && closed + open_bytes > limit) {
       std::error_code ec;
       fs::remove(files.front().path, ec);
       std::error_code ignored;  // a capture's sidecar goes with it (continuous files have none)
       fs::remove(sidecar_path(files.front().path), ignored);
       if (ec) {
-        ++stats_.write_errors;
-        m_->errors->Increment();
         spdlog::warn("recorder: cannot delete {}: {}", files.front().path, ec.message());
+        count_error(ec.value(), false);
       } else {
         ++stats_.files_deleted;
         m_->deleted->Increment();
       }
-      total -= files.front().bytes;
+      closed -= files.front().bytes;
       files.pop_front();
     }
-    return total;
+    return closed + open_bytes;
   };
-  std::uint64_t open_rec = 0;
-  std::uint64_t open_ev = 0;
-  for (const auto& c : ch_) {
-    if (c->rec.is_open()) open_rec += c->rec.file_bytes();
-    if (c->ev.is_open()) open_ev += c->ev.file_bytes();
-  }
-  const auto total = trim(closed_recordings_, open_rec, s_.retention_bytes);
-  m_->bytes->Set(static_cast<double>(total));
-  trim(closed_events_, open_ev, s_.event_retention_bytes);
+  m_->bytes->Set(static_cast<double>(
+      trim(closed_recordings_, closed_rec_bytes_, open_rec_bytes_, s_.retention_bytes)));
+  m_->event_bytes->Set(static_cast<double>(
+      trim(closed_events_, closed_ev_bytes_, open_ev_bytes_, s_.event_retention_bytes)));
 }
 
 void Recorder::close() {

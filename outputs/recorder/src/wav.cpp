@@ -26,11 +26,24 @@ std::uint32_t get32(const std::uint8_t* p) {
          (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
 }
 
-bool pwrite_all(int fd, const void* p, std::size_t n, off_t at) {
+class PosixFileOps final : public FileOps {
+ public:
+  int open(const char* path, int flags, mode_t mode) override { return ::open(path, flags, mode); }
+  ssize_t write(int fd, const void* p, std::size_t n) override { return ::write(fd, p, n); }
+  ssize_t pwrite(int fd, const void* p, std::size_t n, off_t at) override {
+    return ::pwrite(fd, p, n, at);
+  }
+  int ftruncate(int fd, off_t len) override { return ::ftruncate(fd, len); }
+  int close(int fd) override { return ::close(fd); }
+  int unlink(const char* path) override { return ::unlink(path); }
+};
+
+bool pwrite_all(FileOps& ops, int fd, const void* p, std::size_t n, off_t at) {
   const auto* b = static_cast<const std::uint8_t*>(p);
   while (n > 0) {
-    const ssize_t r = ::pwrite(fd, b, n, at);
+    const ssize_t r = ops.pwrite(fd, b, n, at);
     if (r < 0 && errno == EINTR) continue;
+    if (r == 0) errno = ENOSPC;  // no progress: what a full disk does
     if (r <= 0) return false;
     b += r;
     n -= static_cast<std::size_t>(r);
@@ -40,21 +53,26 @@ bool pwrite_all(int fd, const void* p, std::size_t n, off_t at) {
 }
 
 /// Writes the three size fields for `samples` float32 frames.
-bool write_sizes(int fd, std::uint64_t data_offset, std::optional<std::uint64_t> fact_offset,
-                 std::uint64_t samples) {
+bool write_sizes(FileOps& ops, int fd, std::uint64_t data_offset,
+                 std::optional<std::uint64_t> fact_offset, std::uint64_t samples) {
   std::uint8_t v[4];
   const auto data_bytes = static_cast<std::uint32_t>(samples * 4);
   put32(v, static_cast<std::uint32_t>(data_offset - 8 + data_bytes));
-  if (!pwrite_all(fd, v, 4, 4)) return false;
+  if (!pwrite_all(ops, fd, v, 4, 4)) return false;
   if (fact_offset) {
     put32(v, static_cast<std::uint32_t>(samples));
-    if (!pwrite_all(fd, v, 4, static_cast<off_t>(*fact_offset))) return false;
+    if (!pwrite_all(ops, fd, v, 4, static_cast<off_t>(*fact_offset))) return false;
   }
   put32(v, data_bytes);
-  return pwrite_all(fd, v, 4, static_cast<off_t>(data_offset - 4));
+  return pwrite_all(ops, fd, v, 4, static_cast<off_t>(data_offset - 4));
 }
 
 }  // namespace
+
+FileOps& posix_file_ops() {
+  static PosixFileOps ops;
+  return ops;
+}
 
 std::optional<WavInfo> read_wav_info(const std::string& path, std::string& err) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
@@ -131,7 +149,7 @@ RepairResult repair_wav(const std::string& path, std::string& err) {
   bool ok = true;
   // A crash can leave a torn last sample: cut it so the data is whole frames.
   if (good_len != w->file_bytes) ok = ::ftruncate(fd, static_cast<off_t>(good_len)) == 0;
-  ok = ok && write_sizes(fd, w->data_offset, w->fact_offset, samples);
+  ok = ok && write_sizes(posix_file_ops(), fd, w->data_offset, w->fact_offset, samples);
   ok = ok && ::fsync(fd) == 0;
   ::close(fd);
   if (!ok) {
@@ -143,9 +161,10 @@ RepairResult repair_wav(const std::string& path, std::string& err) {
 
 bool WavWriter::open(const std::string& path, std::uint32_t rate_hz, std::string& err) {
   close();
-  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  fd_ = ops_->open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd_ < 0) {
-    err = path + ": " + std::strerror(errno);
+    errno_ = errno;
+    err = path + ": " + std::strerror(errno_);
     return false;
   }
   path_ = path;
@@ -169,8 +188,12 @@ bool WavWriter::open(const std::string& path, std::uint32_t rate_hz, std::string
   std::memcpy(h + 50, "data", 4);
   put32(h + 54, 0);
   if (!write_bytes(h, sizeof h)) {
-    err = path + ": " + std::strerror(errno);
-    ::close(fd_);
+    errno_ = errno;
+    err = path + ": " + std::strerror(errno_);
+    // The file exists but holds no whole header (a full disk): remove it rather than leave a
+    // 0-byte or torn file behind for every retry.
+    ops_->close(fd_);
+    ops_->unlink(path.c_str());
     fd_ = -1;
     return false;
   }
@@ -180,8 +203,9 @@ bool WavWriter::open(const std::string& path, std::uint32_t rate_hz, std::string
 bool WavWriter::write_bytes(const void* p, std::size_t n) {
   const auto* b = static_cast<const std::uint8_t*>(p);
   while (n > 0) {
-    const ssize_t r = ::write(fd_, b, n);
+    const ssize_t r = ops_->write(fd_, b, n);
     if (r < 0 && errno == EINTR) continue;
+    if (r == 0) errno = ENOSPC;  // no progress: what a full disk does
     if (r <= 0) return false;
     b += r;
     n -= static_cast<std::size_t>(r);
@@ -205,8 +229,9 @@ bool WavWriter::write(const float* x, std::size_t n) {
   if (fd_ < 0) return false;
   static_assert(std::endian::native == std::endian::little, "WAV data is little-endian");
   if (!write_bytes(x, n * 4)) {
+    errno_ = errno;
     // Cut a partial write back to whole samples so the file stays consistent.
-    (void)::ftruncate(fd_, static_cast<off_t>(file_bytes()));
+    (void)ops_->ftruncate(fd_, static_cast<off_t>(file_bytes()));
     (void)::lseek(fd_, 0, SEEK_END);
     return false;
   }
@@ -215,13 +240,23 @@ bool WavWriter::write(const float* x, std::size_t n) {
 }
 
 bool WavWriter::update_header() {
-  return fd_ >= 0 && write_sizes(fd_, kWavHeaderBytes, std::uint64_t{46}, samples_);
+  if (fd_ < 0) return false;
+  if (write_sizes(*ops_, fd_, kWavHeaderBytes, std::uint64_t{46}, samples_)) return true;
+  errno_ = errno;
+  return false;
 }
 
 void WavWriter::close() {
   if (fd_ < 0) return;
   update_header();
-  ::close(fd_);
+  ops_->close(fd_);
+  fd_ = -1;
+}
+
+void WavWriter::discard() {
+  if (fd_ < 0) return;
+  ops_->close(fd_);
+  ops_->unlink(path_.c_str());
   fd_ = -1;
 }
 

@@ -42,6 +42,10 @@ struct RecorderSettings {
   /// How late an alarm event may reach the recorder (the two publishers drain their own rings)
   /// and still get its whole pre-trigger window: the ring holds event_pre_s + this, s.
   double event_max_delay_s = 1.0;
+  /// After a failed write (disk full, quota, I/O error) recording pauses for retry_min_s, doubling
+  /// on each failed retry up to retry_max_s, s.
+  double retry_min_s = 1.0;
+  double retry_max_s = 60.0;
   static const config::Schema<RecorderSettings>& schema();
 };
 
@@ -59,7 +63,10 @@ struct RecorderStats {
   std::uint64_t triggers_absorbed = 0;  ///< arrived while a capture of that channel was running
   std::uint64_t triggers_ignored = 0;   ///< not configured to trigger, or unknown channel
   std::uint64_t triggers_lost = 0;      ///< overwritten on the event bus before they were read
+  std::uint64_t triggers_failed = 0;    ///< the capture could not be written (disk errors)
   std::uint64_t write_errors = 0;
+  std::uint64_t no_space_errors = 0;  ///< of write_errors: ENOSPC or EDQUOT
+  std::uint64_t recoveries = 0;       ///< degraded -> writing again
   std::uint64_t samples_lost = 0;
   std::uint64_t sidecars_written = 0;
 };
@@ -69,8 +76,9 @@ struct RecorderStats {
 class Recorder {
  public:
   /// Creates the directories, repairs WAV files left by a crash and loads them for retention.
+  /// `ops` (tests: a small disk) replaces the system calls of the WAV writers.
   Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channels,
-           prometheus::Registry* registry);
+           prometheus::Registry* registry, FileOps* ops = nullptr);
   ~Recorder();
   Recorder(const Recorder&) = delete;
   Recorder& operator=(const Recorder&) = delete;
@@ -89,6 +97,8 @@ class Recorder {
   /// uplink; null (the default) announces nothing.
   void announce_captures_on(outputs::EventBus* bus) { events_ = bus; }
   [[nodiscard]] const RecorderStats& stats() const { return stats_; }
+  /// True while writes fail and recording waits for its next retry.
+  [[nodiscard]] bool degraded() const { return degraded_; }
 
  private:
   struct Channel;
@@ -102,6 +112,13 @@ class Recorder {
   void announce_capture(const Channel& c, const std::string& path);
   void enforce_retention();
   void scan_existing();
+  /// A failed file operation: counted by reason; `degrade` pauses every channel's writes (they
+  /// share the disk) until the backoff has passed.
+  void count_error(int err, bool degrade);
+  /// A successful data write: leaves the degraded state.
+  void write_ok();
+  /// Writes may be tried now (not degraded, or the backoff has passed).
+  bool may_write() const;
 
   RecorderSettings s_;
   std::vector<outputs::ChannelInfo> info_;
@@ -115,6 +132,18 @@ class Recorder {
   };
   std::deque<Closed> closed_recordings_;  ///< oldest first
   std::deque<Closed> closed_events_;      ///< oldest first
+  // Bytes on disk, kept up to date at every write so retention can act per block.
+  std::uint64_t closed_rec_bytes_ = 0;
+  std::uint64_t closed_ev_bytes_ = 0;
+  std::uint64_t open_rec_bytes_ = 0;
+  std::uint64_t open_ev_bytes_ = 0;
+  // The degraded state after a write error (steady clock, ns).
+  bool degraded_ = false;
+  std::int64_t retry_at_ns_ = 0;
+  std::int64_t degraded_since_ns_ = 0;
+  double backoff_s_ = 0.0;
+  std::uint64_t lost_at_degrade_ = 0;
+  FileOps* ops_ = nullptr;
   outputs::EventBus* events_ = nullptr;
   std::int64_t realtime_offset_ns_ = 0;
   std::int64_t last_header_update_ns_ = 0;

@@ -4,6 +4,8 @@
 // length by repair_wav() on the next start. Layout (58-byte header, docs/recorder.md):
 // RIFF/WAVE, fmt (18 bytes, cbSize 0), fact (sample frames), data.
 
+#include <sys/types.h>
+
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -36,16 +38,37 @@ enum class RepairResult { kIntact, kRepaired, kInvalid };
 /// sample). Only files whose data chunk is last are touched.
 RepairResult repair_wav(const std::string& path, std::string& err);
 
+/// The file system calls a WavWriter makes, so tests can give it a small disk that fills up
+/// (tests/recorder/disk_full_test.cpp). Calls follow POSIX: -1 with errno set on failure.
+/// Thread-safety: the POSIX one is stateless; a test's own must be safe for its writers.
+class FileOps {
+ public:
+  virtual ~FileOps() = default;
+  virtual int open(const char* path, int flags, mode_t mode) = 0;
+  virtual ssize_t write(int fd, const void* p, std::size_t n) = 0;
+  virtual ssize_t pwrite(int fd, const void* p, std::size_t n, off_t at) = 0;
+  virtual int ftruncate(int fd, off_t len) = 0;
+  virtual int close(int fd) = 0;
+  virtual int unlink(const char* path) = 0;
+};
+
+/// The real system calls (the default everywhere outside tests).
+FileOps& posix_file_ops();
+
 /// Writes one mono float32 WAV file. Not thread-safe (one owner thread). Never allocates after
 /// open(); write() converts doubles in fixed-size chunks.
 class WavWriter {
  public:
   WavWriter() = default;
+  explicit WavWriter(FileOps& ops) : ops_(&ops) {}
+  /// The file operations of the next open() (tests' small disks).
+  void use(FileOps& ops) { ops_ = &ops; }
   ~WavWriter() { close(); }
   WavWriter(const WavWriter&) = delete;
   WavWriter& operator=(const WavWriter&) = delete;
 
-  /// Creates `path` (must not exist) with a placeholder header. False and `err` on failure.
+  /// Creates `path` (must not exist) with a placeholder header. False and `err` on failure; a
+  /// file created but left without its whole header is removed again, so no partial file stays.
   bool open(const std::string& path, std::uint32_t rate_hz, std::string& err);
   /// Appends samples (m/s^2, stored as float32). False on a write error (file left consistent
   /// up to the last good sample).
@@ -55,6 +78,10 @@ class WavWriter {
   bool update_header();
   /// Updates the header and closes. Safe to call twice.
   void close();
+  /// Closes and removes the file (a capture that could not be completed).
+  void discard();
+  /// errno of the last failed open/write/update_header (0 before any failure).
+  [[nodiscard]] int last_errno() const { return errno_; }
   [[nodiscard]] bool is_open() const { return fd_ >= 0; }
   [[nodiscard]] std::uint64_t samples() const { return samples_; }
   [[nodiscard]] std::uint64_t file_bytes() const { return kWavHeaderBytes + samples_ * 4; }
@@ -62,7 +89,9 @@ class WavWriter {
 
  private:
   bool write_bytes(const void* p, std::size_t n);
+  FileOps* ops_ = &posix_file_ops();
   int fd_ = -1;
+  int errno_ = 0;
   std::uint64_t samples_ = 0;
   std::string path_;
   float chunk_[512]{};
