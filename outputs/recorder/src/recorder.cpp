@@ -1,9 +1,11 @@
-// The recorder: continuous WAV rotation and retention, the pre-trigger rings and event captures
-// with their sidecars, and the publisher loop. Over 400 lines because the capture state machine
-// (ring, pending trigger, running capture) is one piece that does not split cleanly; settings,
-// the capture routes (captures.cpp), the sidecar (sidecar.cpp) and WAV I/O (wav.cpp) are apart.
+// The recorder: continuous WAV rotation, the pre-trigger rings and event captures with their
+// sidecars, and the publisher loop. Over 400 lines because the capture state machine (ring,
+// pending trigger, running capture) is one piece that does not split cleanly; the settings
+// (settings.cpp), retention and the disk-error state (storage.cpp), the capture routes
+// (captures.cpp), the sidecar (sidecar.cpp) and WAV I/O (wav.cpp) are apart.
 #include "vibfuse/recorder/recorder.hpp"
 
+#include "recorder_internal.hpp"
 #include "vibfuse/web/adopt.hpp"
 
 #include <prometheus/counter.h>
@@ -56,12 +58,6 @@ TriggerReason reason_from_name(std::string_view n) {
 
 namespace {
 
-std::int64_t clock_ns(clockid_t id) {
-  timespec ts{};
-  clock_gettime(id, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
 /// Channel names become file-name prefixes: anything outside [A-Za-z0-9._-] becomes '_'.
 std::string safe_name(const std::string& n) {
   std::string out = n.empty() ? std::string("channel") : n;
@@ -75,27 +71,6 @@ std::string safe_name(const std::string& n) {
 }
 
 /// UTC time as 20261214T153000.123Z (sortable, no characters special to shells).
-/// The `reason` label of a failed file operation.
-const char* error_reason(int err) {
-  switch (err) {
-    case ENOSPC:
-      return "no_space";
-    case EDQUOT:
-      return "quota";
-    case EIO:
-      return "io";
-    case EFBIG:
-      return "file_too_large";
-    case EACCES:
-    case EPERM:
-    case EROFS:
-      return "permission";
-    default:
-      return "other";
-  }
-}
-constexpr const char* kErrorReasons[] = {"no_space",       "quota",      "io",
-                                         "file_too_large", "permission", "other"};
 
 std::string utc_stamp(std::int64_t realtime_ns) {
   const std::time_t secs = static_cast<std::time_t>(realtime_ns / 1'000'000'000);
@@ -109,149 +84,6 @@ std::string utc_stamp(std::int64_t realtime_ns) {
 }
 
 }  // namespace
-
-const config::Schema<RecorderSettings>& RecorderSettings::schema() {
-  static const config::Schema<RecorderSettings> s = [] {
-    config::Schema<RecorderSettings> sc("recorder publisher settings");
-    sc.field("dir", &RecorderSettings::dir,
-             {.doc = "directory of the recordings (created if missing); event captures go to "
-                     "its events/ subdirectory."})
-        .field("channels", &RecorderSettings::channels,
-               {.doc = "channel names to record; empty or absent records every channel."})
-        .field("continuous", &RecorderSettings::continuous,
-               {.doc = "write rotating continuous recordings; false keeps only event captures."})
-        .field("rotate_period_s", &RecorderSettings::rotate_period_s,
-               {.doc = "start a new file after this much signal (sample clock), s.",
-                .min = 1.0,
-                .max = 7 * 86400.0})
-        .field("rotate_bytes", &RecorderSettings::rotate_bytes,
-               {.doc = "start a new file before one would exceed this size, bytes.",
-                .min = 4096,
-                .max = 2147483648.0})
-        .field("retention_bytes", &RecorderSettings::retention_bytes,
-               {.doc = "total size of continuous recordings kept; the oldest files are deleted "
-                       "first, bytes.",
-                .min = 4096})
-        .field("header_update_period_s", &RecorderSettings::header_update_period_s,
-               {.doc = "how often the sizes in open files' headers are refreshed, s (after a "
-                       "crash, files are repaired at the next start anyway).",
-                .min = 0.01,
-                .max = 3600.0})
-        .field("event_pre_s", &RecorderSettings::event_pre_s,
-               {.doc = "signal kept before a trigger in an event capture, s.",
-                .min = 0.0,
-                .max = 600.0})
-        .field("event_post_s", &RecorderSettings::event_post_s,
-               {.doc = "signal recorded from the trigger on in an event capture, s.",
-                .max = 600.0,
-                .positive = true})
-        .field("event_retention_bytes", &RecorderSettings::event_retention_bytes,
-               {.doc = "total size of event captures kept; the oldest are deleted first, bytes.",
-                .min = 4096})
-        .field("trigger_abs_threshold_m_s2", &RecorderSettings::trigger_abs_threshold_m_s2,
-               {.doc = "start an event capture when abs(a) exceeds this, m/s^2; 0 disables (alarm "
-                       "events still trigger captures).",
-                .min = 0.0})
-        .field("event_on_alarm", &RecorderSettings::event_on_alarm,
-               {.doc = "vibration alarm rises that start an event capture of their channel: alert "
-                       "(into alert or danger), danger (into danger only), off.",
-                .choices = {"alert", "danger", "off"}})
-        .field("event_on_sensor_health", &RecorderSettings::event_on_sensor_health,
-               {.doc = "sensor-health alarm rises (clipping, sensors_disagree, ...) also start a "
-                       "capture."})
-        .field("event_max_delay_s", &RecorderSettings::event_max_delay_s,
-               {.doc = "how late an alarm may reach the recorder and still get its whole "
-                       "pre-trigger window (the ring holds event_pre_s plus this), s.",
-                .min = 0.0,
-                .max = 60.0})
-        .field("retry_min_s", &RecorderSettings::retry_min_s,
-               {.doc = "after a failed write (disk full, quota, I/O error) recording pauses this "
-                       "long before the next try, doubling on each failure, s.",
-                .min = 0.001,
-                .max = 3600.0})
-        .field("retry_max_s", &RecorderSettings::retry_max_s,
-               {.doc = "the longest pause between retries after failed writes, s.",
-                .min = 0.001,
-                .max = 86400.0});
-    return sc;
-  }();
-  return s;
-}
-
-/// Prometheus families of the recorder.
-struct Recorder::Metrics {
-  prometheus::Counter* samples;
-  prometheus::Counter* opened;
-  prometheus::Counter* deleted;
-  prometheus::Counter* repaired;
-  prometheus::Counter* invalid;
-  prometheus::Counter* events;
-  prometheus::Counter* trig_accepted;
-  prometheus::Counter* trig_absorbed;
-  prometheus::Counter* trig_ignored;
-  prometheus::Counter* trig_lost;
-  prometheus::Counter* trig_failed;
-  std::map<std::string, prometheus::Counter*> errors;  // by reason, all created up front
-  prometheus::Counter* lost;
-  prometheus::Gauge* bytes;
-  prometheus::Gauge* event_bytes;
-  prometheus::Gauge* degraded;
-  explicit Metrics(prometheus::Registry& r) {
-    samples = &prometheus::BuildCounter()
-                   .Name("vibfuse_recorder_samples_total")
-                   .Help("Samples written to continuous recordings")
-                   .Register(r)
-                   .Add({});
-    auto& files = prometheus::BuildCounter()
-                      .Name("vibfuse_recorder_files_total")
-                      .Help("Recorder files by what happened to them")
-                      .Register(r);
-    opened = &files.Add({{"action", "opened"}});
-    deleted = &files.Add({{"action", "deleted"}});
-    repaired = &files.Add({{"action", "repaired"}});
-    invalid = &files.Add({{"action", "invalid"}});
-    events = &prometheus::BuildCounter()
-                  .Name("vibfuse_recorder_events_total")
-                  .Help("Event captures started")
-                  .Register(r)
-                  .Add({});
-    auto& trig =
-        prometheus::BuildCounter()
-            .Name("vibfuse_recorder_triggers_total")
-            .Help("Trigger events (alarm rises, manual) taken from the event bus, by outcome")
-            .Register(r);
-    trig_accepted = &trig.Add({{"outcome", "accepted"}});
-    trig_absorbed = &trig.Add({{"outcome", "absorbed"}});
-    trig_ignored = &trig.Add({{"outcome", "ignored"}});
-    trig_lost = &trig.Add({{"outcome", "lost"}});
-    trig_failed = &trig.Add({{"outcome", "failed"}});
-    auto& err = prometheus::BuildCounter()
-                    .Name("vibfuse_recorder_write_errors_total")
-                    .Help("Failed file operations by reason (no_space, quota, io, ...)")
-                    .Register(r);
-    for (const char* why : kErrorReasons) errors[why] = &err.Add({{"reason", why}});
-    lost = &prometheus::BuildCounter()
-                .Name("vibfuse_recorder_lost_samples_total")
-                .Help("Samples not recorded because of write errors")
-                .Register(r)
-                .Add({});
-    bytes = &prometheus::BuildGauge()
-                 .Name("vibfuse_recorder_bytes")
-                 .Help("Bytes of continuous recordings on disk")
-                 .Register(r)
-                 .Add({});
-    event_bytes = &prometheus::BuildGauge()
-                       .Name("vibfuse_recorder_event_bytes")
-                       .Help("Bytes of event captures (WAV and sidecar) on disk")
-                       .Register(r)
-                       .Add({});
-    degraded = &prometheus::BuildGauge()
-                    .Name("vibfuse_recorder_degraded")
-                    .Help("1 while writes fail (disk full, ...) and recording waits to retry")
-                    .Register(r)
-                    .Add({});
-  }
-};
 
 /// Per-channel state: the open recording and the event capture machinery.
 struct Recorder::Channel {
@@ -359,46 +191,6 @@ Recorder::~Recorder() {
   close();
 }
 
-void Recorder::scan_existing() {
-  for (const bool events : {false, true}) {
-    const fs::path dir = events ? fs::path(s_.dir) / "events" : fs::path(s_.dir);
-    std::vector<std::pair<fs::file_time_type, Closed>> found;
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(dir, ec)) {
-      if (!e.is_regular_file() || e.path().extension() != ".wav") continue;
-      std::string err;
-      const auto r = repair_wav(e.path().string(), err);
-      if (r == RepairResult::kInvalid) {
-        ++stats_.files_invalid;
-        m_->invalid->Increment();
-        spdlog::warn("recorder: {}: {}; left alone, not counted for retention", e.path().string(),
-                     err);
-        continue;
-      }
-      if (r == RepairResult::kRepaired) {
-        ++stats_.files_repaired;
-        m_->repaired->Increment();
-        spdlog::warn("recorder: repaired header of {} (left by a crash)", e.path().string());
-      }
-      std::error_code ec2;
-      auto size = fs::file_size(e.path(), ec2);
-      if (events) {
-        std::error_code none;  // a capture's sidecar counts with it
-        const auto side = fs::file_size(sidecar_path(e.path().string()), none);
-        if (!none) size += side;
-      }
-      found.push_back({fs::last_write_time(e.path(), ec2), Closed{e.path().string(), size}});
-    }
-    std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
-      return a.first != b.first ? a.first < b.first : a.second.path < b.second.path;
-    });
-    for (auto& f : found) {
-      (events ? closed_events_ : closed_recordings_).push_back(f.second);
-      (events ? closed_ev_bytes_ : closed_rec_bytes_) += f.second.bytes;
-    }
-  }
-}
-
 void Recorder::open_recording(Channel& c, const outputs::FusedBlock& b) {
   const std::string path =
       (fs::path(s_.dir) / (c.name + "-" + utc_stamp(b.mono_time_ns + realtime_offset_ns_) + "-" +
@@ -428,41 +220,6 @@ void Recorder::close_recording(Channel& c) {
   closed_recordings_.push_back({path, bytes});
   closed_rec_bytes_ += bytes;
   enforce_retention();
-}
-
-void Recorder::count_error(int err, bool degrade) {
-  ++stats_.write_errors;
-  if (err == ENOSPC || err == EDQUOT) ++stats_.no_space_errors;
-  m_->errors.at(error_reason(err))->Increment();
-  if (!degrade) return;
-  const auto now = clock_ns(CLOCK_MONOTONIC);
-  if (!degraded_) {
-    degraded_ = true;
-    degraded_since_ns_ = now;
-    lost_at_degrade_ = stats_.samples_lost;
-    backoff_s_ = s_.retry_min_s;
-    m_->degraded->Set(1.0);
-    spdlog::error("recorder: writes to {} fail ({}); recording paused, retrying in {} s", s_.dir,
-                  std::strerror(err), backoff_s_);
-  } else {
-    backoff_s_ = std::min(backoff_s_ * 2.0, s_.retry_max_s);
-    spdlog::warn("recorder: retry failed ({}); next in {} s", std::strerror(err), backoff_s_);
-  }
-  retry_at_ns_ = now + static_cast<std::int64_t>(backoff_s_ * 1e9);
-}
-
-void Recorder::write_ok() {
-  if (!degraded_) return;
-  degraded_ = false;
-  ++stats_.recoveries;
-  m_->degraded->Set(0.0);
-  spdlog::info("recorder: writing again after {:.1f} s; {} samples were not recorded meanwhile",
-               static_cast<double>(clock_ns(CLOCK_MONOTONIC) - degraded_since_ns_) * 1e-9,
-               stats_.samples_lost - lost_at_degrade_);
-}
-
-bool Recorder::may_write() const {
-  return !degraded_ || clock_ns(CLOCK_MONOTONIC) >= retry_at_ns_;
 }
 
 bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t position,
@@ -780,32 +537,6 @@ void Recorder::tick() {
     if (c->ev.is_open() && !c->ev.update_header()) count_error(c->ev.last_errno(), false);
   }
   enforce_retention();
-}
-
-void Recorder::enforce_retention() {
-  auto trim = [this](std::deque<Closed>& files, std::uint64_t& closed, std::uint64_t open_bytes,
-                     std::uint64_t limit) {
-    while (!files.empty() && closed + open_bytes > limit) {
-      std::error_code ec;
-      fs::remove(files.front().path, ec);
-      std::error_code ignored;  // a capture's sidecar goes with it (continuous files have none)
-      fs::remove(sidecar_path(files.front().path), ignored);
-      if (ec) {
-        spdlog::warn("recorder: cannot delete {}: {}", files.front().path, ec.message());
-        count_error(ec.value(), false);
-      } else {
-        ++stats_.files_deleted;
-        m_->deleted->Increment();
-      }
-      closed -= files.front().bytes;
-      files.pop_front();
-    }
-    return closed + open_bytes;
-  };
-  m_->bytes->Set(static_cast<double>(
-      trim(closed_recordings_, closed_rec_bytes_, open_rec_bytes_, s_.retention_bytes)));
-  m_->event_bytes->Set(static_cast<double>(
-      trim(closed_events_, closed_ev_bytes_, open_ev_bytes_, s_.event_retention_bytes)));
 }
 
 void Recorder::close() {
