@@ -30,6 +30,6 @@ foreach(lib ${vibfuse_plugin_libs})
 endforeach()
 
 add_executable(vibfused src/main.cpp)
-target_link_libraries(vibfused PRIVATE vibfuse::engine vibfuse::warnings)
+target_link_libraries(vibfused PRIVATE vibfuse::engine vibfuse::warnings vibfuse::cli)
 target_compile_definitions(vibfused PRIVATE VIBFUSE_VERSION="${PROJECT_VERSION}")
 install(TARGETS vibfused RUNTIME DESTINATION bin)

@@ -8,7 +8,7 @@ build_pkgs=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libboost-dev libboost-system-dev libmodbus-dev libspdlog-dev libfmt-dev
   libyaml-cpp-dev prometheus-cpp-dev nlohmann-json3-dev libssl-dev libgtest-dev libgmock-dev libbenchmark-dev libsystemd-dev
-  libmosquitto-dev
+  libmosquitto-dev libcli11-dev
 )
 test_pkgs=(
   clang libclang-rt-14-dev python3 python3-pymodbus python3-serial python3-serial-asyncio python3-can socat prometheus mbpoll docker-compose python3-yaml

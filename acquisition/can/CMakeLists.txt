@@ -7,7 +7,9 @@ vibfuse_add_library(can_core
   PUBLIC_DEPS Boost::headers Threads::Threads)
 target_include_directories(vibfuse_can_core PUBLIC ${PROJECT_SOURCE_DIR}/acquisition/include)
 
-if(TARGET vibfuse::acquisition)
+if(NOT VIBFUSE_WITH_CAN)
+  message(STATUS "can: VIBFUSE_WITH_CAN=OFF, socketcan and candump plugins not built")
+elseif(TARGET vibfuse::acquisition)
   vibfuse_add_library(source_can
     SOURCES src/settings.cpp src/plugin_socketcan.cpp src/plugin_candump.cpp
     PUBLIC_DEPS vibfuse::can_core vibfuse::acquisition vibfuse::config

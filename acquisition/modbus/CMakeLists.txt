@@ -5,7 +5,9 @@ vibfuse_add_library(modbus_registers
   SOURCES src/registers.cpp src/settings.cpp
   PUBLIC_DEPS vibfuse::config)
 
-if(TARGET vibfuse::acquisition)
+if(NOT VIBFUSE_WITH_MODBUS)
+  message(STATUS "modbus: VIBFUSE_WITH_MODBUS=OFF, plugin not built (the decoder is)")
+elseif(TARGET vibfuse::acquisition)
   vibfuse_add_library(source_modbus
     SOURCES src/modbus_source.cpp
     PUBLIC_DEPS vibfuse::modbus_registers vibfuse::acquisition

@@ -98,9 +98,9 @@ void bench_simulated(const std::string& mode, double seconds) {
 
 int run(const std::vector<std::string>& args) {
   double scale = 1.0;
-  for (std::size_t i = 0; i + 1 < args.size(); ++i) {
-    if (args[i] == "--scale") scale = std::stod(args[i + 1]);
-  }
+  CLI::App app{"block transport and simulated-source throughput", "vibfuse-bench acquisition"};
+  app.add_option("--scale", scale, "work factor")->check(CLI::PositiveNumber);
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   bench_transport(static_cast<std::uint64_t>(2e8 * scale));
   bench_simulated("scenario", 60.0 * scale);
   bench_simulated("precomputed", 600.0 * scale);

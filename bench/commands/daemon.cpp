@@ -182,39 +182,31 @@ int run(const std::vector<std::string>& args) {
   // The monitoring publisher's settings as one YAML flow mapping (default: the example's {}),
   // e.g. to measure operating states, learned baselines and spectral alarms (bench/RESULTS.md).
   std::string monitoring_settings = "{}";
-  for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
-    if (args[i] == "--channels")
-      channels = std::stoi(args[i + 1]);
-    else if (args[i] == "--rate")
-      rate = std::stod(args[i + 1]);
-    else if (args[i] == "--seconds")
-      seconds = std::stod(args[i + 1]);
-    else if (args[i] == "--speed")
-      speed = args[i + 1];
-    else if (args[i] == "--publishers")
-      publishers = args[i + 1];
-    else if (args[i] == "--dump")
-      dump = args[i + 1];
-    else if (args[i] == "--publisher-queue")
-      publisher_queue = std::stoi(args[i + 1]);
-    else if (args[i] == "--monitoring-settings")
-      monitoring_settings = args[i + 1];
-    else if (args[i] == "--live-clients")
-      live_clients = std::stoi(args[i + 1]);
-    else {
-      std::fprintf(stderr, "unknown option %s\n", args[i].c_str());
-      return 2;
-    }
-  }
+  // A trailing option without its value used to be dropped silently (pairs were read two by
+  // two): CLI11 reports it.
+  CLI::App app{"the real daemon pipeline on simulated channels: CPU, memory, delay",
+               "vibfuse-bench daemon"};
+  app.add_option("--channels", channels, "simulated channels")->check(CLI::PositiveNumber);
+  app.add_option("--rate", rate, "sample rate of each channel, Hz")->check(CLI::PositiveNumber);
+  app.add_option("--seconds", seconds, "signal to run, s")->check(CLI::PositiveNumber);
+  app.add_option("--speed", speed,
+                 "the simulated source's replay speed: realtime, max or a factor");
+  app.add_option("--publishers", publishers, "the publishers beside the probe")
+      ->check(CLI::IsMember({"probe", "full", "monitoring", "stream"}));
+  app.add_option("--dump", dump, "write each block's delay to this CSV file")->option_text("CSV");
+  app.add_option("--publisher-queue", publisher_queue, "blocks per publisher queue")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--monitoring-settings", monitoring_settings,
+                 "the monitoring publisher's settings as one YAML flow mapping");
+  app.add_option("--live-clients", live_clients, "WebSocket live clients to attach")
+      ->check(CLI::NonNegativeNumber);
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   const bool monitoring = publishers == "full" || publishers == "monitoring";
   const bool stream = publishers == "full" || publishers == "stream";
-  if (args.size() % 2 != 0 || (publishers != "probe" && !monitoring && !stream) ||
-      (live_clients > 0 && !stream) || live_clients < 0 || live_clients > channels) {
+  if ((live_clients > 0 && !stream) || live_clients > channels) {
     std::fprintf(stderr,
-                 "usage: vibfuse-bench daemon [--channels N] [--rate HZ] [--seconds S] "
-                 "[--speed realtime|max] [--publishers probe|full|monitoring|stream] "
-                 "[--publisher-queue BLOCKS] [--dump CSV] [--live-clients N (with stream)] "
-                 "[--monitoring-settings YAML]\n");
+                 "vibfuse-bench daemon: --live-clients needs --publishers stream or full "
+                 "and at most one client per channel\n");
     return 2;
   }
   daemon::PluginRegistries reg;

@@ -30,25 +30,15 @@ int run(const std::vector<std::string>& args) {
   int channels = 64;
   bool envelope = true;
   bool all = false;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const auto& a = args[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-      return args[++i];
-    };
-    if (a == "--fs")
-      fs = std::stod(next());
-    else if (a == "--seconds")
-      seconds = std::stod(next());
-    else if (a == "--channels")
-      channels = std::stoi(next());
-    else if (a == "--no-envelope")
-      envelope = false;
-    else if (a == "--all")
-      all = true;
-    else
-      throw std::invalid_argument("unknown option " + a);
-  }
+  bool no_envelope = false;
+  CLI::App app{"CPU time of the indicator engine", "vibfuse-bench indicators"};
+  app.add_option("--fs", fs, "sample rate, Hz")->check(CLI::PositiveNumber);
+  app.add_option("--seconds", seconds, "signal per channel, s")->check(CLI::PositiveNumber);
+  app.add_option("--channels", channels, "monitors with --all")->check(CLI::PositiveNumber);
+  app.add_flag("--no-envelope", no_envelope, "without the envelope spectrum");
+  app.add_flag("--all", all, "the channels side by side (caches shared)");
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
+  envelope = !no_envelope;
   vibfuse::indicators::IndicatorSettings s;
   s.shaft_speed_hz = 24.7;
   vibfuse::indicators::BandSettings b1;

@@ -46,17 +46,10 @@ struct Band {
 int run(const std::vector<std::string>& args) {
   bool json = false;
   double duration_s = 120.0;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--json") {
-      json = true;
-    } else if (args[i] == "--duration" && i + 1 < args.size()) {
-      duration_s = std::stod(args[++i]);
-      if (!(duration_s >= 30.0)) throw std::invalid_argument("--duration must be >= 30 s");
-    } else {
-      throw std::invalid_argument("unknown option '" + args[i] +
-                                  "' (options: --json --duration S)");
-    }
-  }
+  CLI::App app{"fused error PSD per band on mine", "vibfuse-bench noise-floor"};
+  app.add_flag("--json", json, "JSON output");
+  app.add_option("--duration", duration_s, "signal, s (>= 30)")->check(CLI::Range(30.0, 1e7));
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   // `mine` as generated (lines, impacts, thermal drift), and the same sensors with no vibration
   // (white noise and drift only), where the error is all noise.
   struct Case {

@@ -60,32 +60,15 @@ int run(const std::vector<std::string>& args) {
   double duration_s = 0.0;
   std::string scenario = "paper-sec4";
   std::string observation;  // empty: each method's own (docs/figures.md)
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
-    if (args[i] == "--json") {
-      json = true;
-    } else if (args[i] == "--seeds") {
-      seeds = std::stoi(value());
-      if (seeds < 1) throw std::invalid_argument("--seeds must be >= 1");
-    } else if (args[i] == "--duration") {
-      duration_s = std::stod(value());
-      if (!(duration_s > 0)) throw std::invalid_argument("--duration must be > 0 s");
-    } else if (args[i] == "--scenario") {
-      scenario = value();
-    } else if (args[i] == "--vibfuse-observation") {
-      observation = value();
-      if (observation != "window" && observation != "point") {
-        throw std::invalid_argument("--vibfuse-observation must be window or point");
-      }
-    } else {
-      throw std::invalid_argument("unknown option '" + args[i] +
-                                  "' (options: --json --seeds N --duration S --scenario NAME "
-                                  "--vibfuse-observation window|point)");
-    }
-  }
+  CLI::App app{"the paper's section 4 comparison", "vibfuse-bench paper"};
+  app.add_flag("--json", json, "JSON output");
+  app.add_option("--seeds", seeds, "noise seeds")->check(CLI::PositiveNumber);
+  app.add_option("--duration", duration_s, "signal, s (default: the scenario's)")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--scenario", scenario, "scenario name");
+  app.add_option("--vibfuse-observation", observation, "window or point")
+      ->check(CLI::IsMember({"window", "point"}));
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   vibfuse::scenarios::ScenarioSpec base;
   base.name = scenario;
   base.duration_s = duration_s;

@@ -30,16 +30,10 @@ std::string num(double v) {
 int run(const std::vector<std::string>& args) {
   bool json = false;
   int points = 30;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--json") {
-      json = true;
-    } else if (args[i] == "--points" && i + 1 < args.size()) {
-      points = std::stoi(args[++i]);
-      if (points < 2) throw std::invalid_argument("--points must be >= 2");
-    } else {
-      throw std::invalid_argument("unknown option '" + args[i] + "' (options: --json --points N)");
-    }
-  }
+  CLI::App app{"fused amplitude and phase response", "vibfuse-bench response"};
+  app.add_flag("--json", json, "JSON output");
+  app.add_option("--points", points, "frequencies (>= 2)")->check(CLI::Range(2, 100000));
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
 
   std::vector<Chain> chains;
   // Thermal drift of the `mine` scenario's shape, with a 60 s time constant so that it still

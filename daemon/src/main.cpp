@@ -2,6 +2,8 @@
 #include <signal.h>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
+
 #include <array>
 #include <chrono>
 #include <csignal>
@@ -19,17 +21,6 @@ namespace {
 
 using namespace vibfuse::daemon;
 using Clock = std::chrono::steady_clock;
-
-void usage(FILE* out) {
-  std::fprintf(out,
-               "usage: vibfused --config FILE      run the daemon\n"
-               "       vibfused --check-config FILE validate FILE: every error, or a summary\n"
-               "       vibfused --config-reference  print the settings reference (Markdown)\n"
-               "       vibfused --version | --help\n"
-               "Signals: SIGTERM/SIGINT stop, SIGHUP reloads FILE (an invalid file is logged and\n"
-               "the running configuration kept); SIGUSR1/2, SIGALRM, SIGVTALRM, SIGPOLL, SIGPWR\n"
-               "are logged and ignored. Documentation: docs/daemon.md, docs/config.md.\n");
-}
 
 std::optional<DaemonConfig> load(const std::string& path, const PluginRegistries& reg,
                                  std::string& errors) {
@@ -218,30 +209,39 @@ int main(int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);
   std::string config_path;
   std::string check_path;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      usage(stdout);
-      return 0;
-    }
-    if (a == "--config-reference") {
-      // The key tables of docs/config.md, generated from the schemas so they cannot drift.
-      print_reference();
-      return 0;
-    }
-    if (a == "--version") {
-      std::printf("vibfused %s\n", version());
-      return 0;
-    }
-    if ((a == "--config" || a == "-c") && i + 1 < argc) {
-      config_path = argv[++i];
-    } else if (a == "--check-config" && i + 1 < argc) {
-      check_path = argv[++i];
-    } else {
-      std::fprintf(stderr, "vibfused: unknown or incomplete argument '%s'\n", a.c_str());
-      usage(stderr);
-      return 2;
-    }
+  bool reference = false;
+  bool show_version = false;
+  CLI::App app{"vibfused: the vibration condition-monitoring daemon", "vibfused"};
+  app.footer(
+      "Signals: SIGTERM/SIGINT stop, SIGHUP reloads FILE (an invalid file is logged and the\n"
+      "running configuration kept); SIGUSR1/2, SIGALRM, SIGVTALRM, SIGPOLL, SIGPWR are logged\n"
+      "and ignored. Documentation: docs/daemon.md, docs/config.md.");
+  auto* run_opt =
+      app.add_option("-c,--config", config_path, "run the daemon with FILE")->option_text("FILE");
+  auto* check_opt =
+      app.add_option("--check-config", check_path, "validate FILE: every error, or a summary")
+          ->option_text("FILE");
+  auto* ref_opt =
+      app.add_flag("--config-reference", reference, "print the settings reference (Markdown)");
+  auto* ver_opt = app.add_flag("--version", show_version, "print the version");
+  // One action per run: a second one given with it would be ignored silently.
+  run_opt->excludes(check_opt)->excludes(ref_opt)->excludes(ver_opt);
+  check_opt->excludes(ref_opt)->excludes(ver_opt);
+  ref_opt->excludes(ver_opt);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);  // prints the help (rc 0) or the error
+    return rc == 0 ? 0 : 2;
+  }
+  if (show_version) {
+    std::printf("vibfused %s\n", version());
+    return 0;
+  }
+  if (reference) {
+    // The key tables of docs/config.md, generated from the schemas so they cannot drift.
+    print_reference();
+    return 0;
   }
   PluginRegistries reg;
   register_builtin_plugins(reg);
@@ -259,7 +259,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (config_path.empty()) {
-    usage(stderr);
+    std::fprintf(stderr, "vibfused: --config FILE or --check-config FILE is required\n%s",
+                 app.help().c_str());
     return 2;
   }
   return run(config_path, reg);

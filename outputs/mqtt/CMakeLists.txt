@@ -1,8 +1,7 @@
 # MQTT uplink publisher (fleet): spool, libmosquitto network thread, payloads (docs/mqtt.md).
-# Built only when libmosquitto-dev (Debian) is installed; tools/install-deps.sh installs it.
-pkg_check_modules(MOSQUITTO IMPORTED_TARGET GLOBAL libmosquitto)
-if(NOT MOSQUITTO_FOUND)
-  message(STATUS "mqtt: libmosquitto not found, publisher not built")
+# Built with VIBFUSE_WITH_MQTT (default ON; cmake/VibfusePlugins.cmake finds libmosquitto-dev).
+if(NOT VIBFUSE_WITH_MQTT)
+  message(STATUS "mqtt: VIBFUSE_WITH_MQTT=OFF, publisher not built")
   return()
 endif()
 vibfuse_add_library(mqtt

@@ -69,3 +69,35 @@ add_test(NAME integration.orders.run_up_bode_and_lost_tacho
                  $<TARGET_FILE:vibfused> OrdersTest.test_run_up_bode_and_lost_tacho)
 set_tests_properties(integration.orders.run_up_bode_and_lost_tacho PROPERTIES TIMEOUT 120
                      LABELS integration RUN_SERIAL TRUE)
+
+# The command lines (CLI11) of vibfused, vibfuse-tap and vibfuse-bench: documented options,
+# and what used to be dropped or overridden silently now a usage error (tests/integration/cli_test.py).
+if(TARGET vibfuse-tap AND VIBFUSE_BUILD_BENCH)  # bench/ is added after tests/
+  foreach(t tap_stats_with_csv_or_wav_is_refused tap_usage_errors tap_connect_wants_host_port
+            bench_daemon_trailing_option_is_not_dropped bench_subcommands_refuse_bad_options
+            vibfused_one_action_per_run)
+    add_test(NAME integration.cli.${t}
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
+                     $<TARGET_FILE:vibfused> $<TARGET_FILE:vibfuse-tap>
+                     $<TARGET_FILE:vibfuse-bench> CliTest.test_${t})
+    set_tests_properties(integration.cli.${t} PROPERTIES TIMEOUT 120 LABELS integration)
+  endforeach()
+endif()
+
+# VIBFUSE_WITH_<PLUGIN>: a missing plugin library fails the configure step (three scratch
+# configures with an empty pkg-config path).
+add_test(NAME integration.build_options.missing_library_fails_configure
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/build_options_test.sh ${CMAKE_SOURCE_DIR}
+                 ${CMAKE_COMMAND})
+set_tests_properties(integration.build_options.missing_library_fails_configure PROPERTIES
+                     TIMEOUT 300 LABELS integration)
+
+# Operating states from a process value read as its own stream (channels[].process_stream): a
+# load register on the pymodbus peer, written by the test (tests/integration/process_stream_test.py).
+foreach(t states_follow_the_load_register check_config_refuses_a_fused_or_missing_stream)
+  add_test(NAME integration.process_stream.${t}
+           COMMAND ${VIBFUSE_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/process_stream_test.py
+                   $<TARGET_FILE:vibfused> ProcessStreamTest.test_${t})
+  set_tests_properties(integration.process_stream.${t} PROPERTIES TIMEOUT 120
+                       LABELS integration RUN_SERIAL TRUE)
+endforeach()

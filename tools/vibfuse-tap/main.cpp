@@ -2,6 +2,8 @@
 // channel), or prints live per-channel statistics once per second.
 #include <fmt/format.h>
 
+#include <CLI/CLI.hpp>
+
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -22,20 +24,6 @@ void on_signal(int) {
   g_stop = 1;
 }
 
-void usage() {
-  std::fputs(
-      "usage: vibfuse-tap [--connect HOST:PORT] [--channel NAME]... [--list]\n"
-      "                   (--csv FILE|- | --wav PREFIX | --stats) [--duration-s S] [--blocks N]\n"
-      "  --connect     stream server (default 127.0.0.1:7878)\n"
-      "  --channel     channel to subscribe (repeatable; default: all)\n"
-      "  --list        print the server's channels and exit\n"
-      "  --csv         write channel,index,time_ns,accel_m_s2 rows ('-' = stdout)\n"
-      "  --wav         write PREFIX<channel>.wav per channel (mono float32, IEEE format 3)\n"
-      "  --stats       print RMS, peak and sample rate per channel every second (default)\n"
-      "  --duration-s  stop after S seconds; --blocks: stop after N data blocks\n",
-      stderr);
-}
-
 /// Per-channel statistics over the current one-second window.
 struct Stats {
   double sum2 = 0.0;
@@ -54,45 +42,43 @@ int main(int argc, char** argv) {
   std::string csv_path;
   std::string wav_prefix;
   bool list = false;
+  bool stats_flag = false;
   double duration_s = 0.0;
   long long max_blocks = 0;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "vibfuse-tap: %s needs a value\n", a.c_str());
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    try {
-      if (a == "--connect")
-        connect = value();
-      else if (a == "--channel")
-        channels.push_back(value());
-      else if (a == "--csv")
-        csv_path = value();
-      else if (a == "--wav")
-        wav_prefix = value();
-      else if (a == "--stats") {
-      } else if (a == "--list")
-        list = true;
-      else if (a == "--duration-s")
-        duration_s = std::stod(value());
-      else if (a == "--blocks")
-        max_blocks = std::stoll(value());
-      else if (a == "--help" || a == "-h") {
-        usage();
-        return 0;
-      } else {
-        std::fprintf(stderr, "vibfuse-tap: unknown option %s\n", a.c_str());
-        usage();
-        return 2;
-      }
-    } catch (const std::exception&) {
-      std::fprintf(stderr, "vibfuse-tap: bad number for %s\n", a.c_str());
-      return 2;
-    }
+  CLI::App app{
+      "vibfuse-tap: subscribes to a vibfuse stream server and writes CSV, float32 WAV "
+      "files (one per channel) or live statistics (docs/streaming.md)",
+      "vibfuse-tap"};
+  app.add_option("--connect", connect, "stream server")
+      ->option_text("HOST:PORT")
+      ->capture_default_str();
+  app.add_option("--channel", channels, "channel to subscribe (repeatable; default: all)")
+      ->option_text("NAME")
+      ->allow_extra_args(false);
+  app.add_flag("--list", list, "print the server's channels and exit");
+  auto* csv_opt = app.add_option("--csv", csv_path,
+                                 "write channel,index,time_ns,accel_m_s2 rows ('-' = stdout)")
+                      ->option_text("FILE|-");
+  auto* wav_opt =
+      app.add_option("--wav", wav_prefix,
+                     "write PREFIX<channel>.wav per channel (mono float32, IEEE format 3)")
+          ->option_text("PREFIX");
+  // --stats is the default mode; given with --csv or --wav it used to be overridden silently.
+  app.add_flag("--stats", stats_flag,
+               "print RMS, peak and sample rate per channel every second (default)")
+      ->excludes(csv_opt)
+      ->excludes(wav_opt);
+  app.add_option("--duration-s", duration_s, "stop after S seconds")
+      ->option_text("S")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--blocks", max_blocks, "stop after N data blocks")
+      ->option_text("N")
+      ->check(CLI::NonNegativeNumber);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);  // the help (rc 0) or the error, on stderr
+    return rc == 0 ? 0 : 2;
   }
   std::string host;
   std::uint16_t port = 0;
