@@ -182,7 +182,12 @@ const Schema<ChannelConfig>& ChannelConfig::schema() {
                   .positive = true})
           .field("tacho", &ChannelConfig::tacho,
                  {.doc = "The kind: pulses stream of this channel's shaft (order tracking, "
-                         "docs/orders.md); pulse positions on the high stream's clock."});
+                         "docs/orders.md); pulse positions on the high stream's clock."})
+          .field("process_stream", &ChannelConfig::process_stream,
+                 {.doc = "A low-rate stream fused by no channel (e.g. a Modbus load or motor "
+                         "current register) whose latest value is the process value of this "
+                         "channel's operating states (docs/alarms.md); unknown (NaN) after 10 "
+                         "of its periods, at least 2 s, without a sample."});
   return s;
 }
 
@@ -520,6 +525,28 @@ std::optional<DaemonConfig> load_config(const YAML::Node& root, config::Diagnost
           cc.child("fusion").error(at_key(n, "fusion"), e.what());
         }
       }
+    }
+  }
+
+  // Process-value streams: a stream of their own, read by the fusion thread beside the channels
+  // (several channels of one machine may share one); never one a channel fuses.
+  for (const auto& ch : cfg.channels) {
+    if (ch.process_stream.empty()) continue;
+    std::size_t i = 0;
+    const YAML::Node n = ch_items.find(ch.name, &i);
+    const Context cc = c.child("channels").index(i);
+    const StreamConfig* p = find_stream(ch.process_stream);
+    if (p == nullptr) {
+      cc.child("process_stream")
+          .error(at_key(n, "process_stream"), "no stream named '" + ch.process_stream + "'");
+    } else if (p->kind != "samples") {
+      cc.child("process_stream")
+          .error(at_key(n, "process_stream"), "stream '" + p->name + "' is a pulse stream");
+    } else if (const auto it = used_by.find(p->name); it != used_by.end()) {
+      cc.child("process_stream")
+          .error(at_key(n, "process_stream"), "stream '" + p->name + "' is fused by channel '" +
+                                                  it->second +
+                                                  "'; a process value needs a stream of its own");
     }
   }
 

@@ -278,6 +278,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
   // One decoder per pulse stream, shared by its channels; rebuilt by every reload (the pulses
   // waiting in the kept queue are decoded by the new one).
   std::map<std::string, std::shared_ptr<TachoLink>> tachos;
+  std::map<std::string, std::shared_ptr<ProcessLink>> processes;  // likewise per process stream
   for (std::size_t i = 0; i < next.channels.size(); ++i) {
     const ChannelConfig& cc = next.channels[i];
     const StreamConfig& hi = next.streams[stream_id.at(cc.high)];
@@ -295,6 +296,15 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
       }
       ec.tacho = link;
       ec.tacho_cursor = link->end();
+    }
+    if (!cc.process_stream.empty()) {
+      auto& link = processes[cc.process_stream];
+      if (!link) {
+        const std::uint32_t id = stream_id.at(cc.process_stream);
+        link = std::make_shared<ProcessLink>(cc.process_stream, next.streams[id].rate_hz,
+                                             queues[id].get());
+      }
+      ec.process = link;
     }
     ec.window_samples = std::max<std::uint64_t>(
         1, static_cast<std::uint64_t>(std::llround(next.outputs.metrics.window_s * hi.rate_hz)));

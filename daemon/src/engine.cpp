@@ -76,6 +76,7 @@ bool Engine::run_once() {
   bool worked = false;
   for (auto& ch : channels_) {
     if (ch.tacho) ch.tacho->poll();  // pulses first: the block fused below can carry them
+    if (ch.process) ch.process->poll(mono_now_ns());
     // Low-rate first: an update that arrived before its partner's block then lands at its exact
     // position inside that block.
     while (acquisition::SampleBlock* b = ch.low->pop()) {
@@ -157,6 +158,8 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
       out.pulses_per_rev = 0;
       out.shaft_speed_hz = std::numeric_limits<double>::quiet_NaN();
     }
+    out.process_value = ch.process ? ch.process->value(out.fused_time_ns)
+                                   : std::numeric_limits<double>::quiet_NaN();
     for (FusedRing* s : sinks_) s->push(out);
 
     st.drift.store(cs.drift, kRelaxed);

@@ -159,6 +159,7 @@ void ChannelMonitor::on_block(const outputs::FusedBlock& b, double now_s) {
   // A tacho that works gives the speed; otherwise (none, or lost) speed_search measures it.
   health(kTachoLost, t, b.tacho_state == static_cast<std::uint8_t>(3));  // orders::TachoState::lost
   engine_.set_external_speed(b.shaft_speed_hz);
+  block_process_ = b.process_value;  // the channel's process stream, if the daemon wires one
   const auto r = engine_.push(std::span<const double>(b.samples.data(), count));
   if (r.short_windows > 0) {
     const double rms = engine_.values()[indicators::kAccRms];

@@ -84,6 +84,8 @@ void ChannelMonitor::update_state(double t_s, std::span<const double> values) {
     process = process_();
   } else if (process_indicator_ && *process_indicator_ < values.size()) {
     process = values[*process_indicator_];
+  } else {
+    process = block_process_;  // channels[].process_stream (NaN without one)
   }
   if (state_->update(t_s, speed, process)) {
     state_changed_ = true;

@@ -116,6 +116,9 @@ struct ChannelConfig {
   double max_low_delay_s = 0.25;
   /// The `kind: pulses` stream of this channel's shaft (docs/orders.md); empty = none.
   std::string tacho;
+  /// A stream of its own (fused by no channel) whose latest value is this channel's process
+  /// value for operating states, e.g. a Modbus load register (docs/alarms.md); empty = none.
+  std::string process_stream;
   static const config::Schema<ChannelConfig>& schema();
 };
 

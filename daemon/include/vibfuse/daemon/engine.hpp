@@ -17,6 +17,7 @@
 
 #include "vibfuse/acquisition/block.hpp"
 #include "vibfuse/daemon/aligner.hpp"
+#include "vibfuse/daemon/process_link.hpp"
 #include "vibfuse/daemon/tacho_link.hpp"
 #include "vibfuse/fusion/channel.hpp"
 #include "vibfuse/outputs/publisher.hpp"
@@ -73,6 +74,9 @@ struct EngineChannel {
   /// The channel's tacho (shared with the other channels of the shaft); null without one.
   std::shared_ptr<TachoLink> tacho;
   std::uint64_t tacho_cursor = 0;  ///< fusion thread: next pulse of `tacho` to hand on
+  /// The channel's process-value stream (shared with the other channels naming it); null
+  /// without one.
+  std::shared_ptr<ProcessLink> process;
   // Fusion-thread working state.
   double win_sum_sq = 0.0;
   double win_peak = 0.0;

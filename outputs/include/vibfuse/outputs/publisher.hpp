@@ -70,6 +70,10 @@ struct FusedBlock {
   /// channel's clock (not necessarily inside this block: the tacho stream runs on its own ring).
   std::array<std::uint64_t, kMaxPulses> pulse_seq{};
   std::array<double, kMaxPulses> pulse_position{};
+
+  /// Latest value of the channel's process stream (channels[].process_stream, e.g. a load
+  /// register) when the block was fused, in that stream's unit; NaN without one or when stale.
+  double process_value = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// What a publisher's run() gets: the channels, a way to take fused blocks, a stop token.

@@ -97,7 +97,8 @@ class ChannelMonitor {
   /// Replaces where the speed is read (default: the engine's speed_search). Set before the
   /// first block; called on the owner thread once per indicator window.
   void set_speed_source(SpeedSource s) { speed_ = std::move(s); }
-  /// Replaces where the process value is read (default: states.process_indicator, or NaN).
+  /// Replaces where the process value is read (default: states.process_indicator, else the
+  /// blocks' FusedBlock::process_value, the daemon's channels[].process_stream, or NaN).
   void set_process_source(ProcessSource s) { process_ = std::move(s); }
   /// The operating-state machine; nullptr without alarms.states.
   [[nodiscard]] const OperatingStateMachine* states() const { return state_ ? &*state_ : nullptr; }
@@ -177,6 +178,7 @@ class ChannelMonitor {
   std::optional<std::size_t> process_indicator_;
   SpeedSource speed_;
   ProcessSource process_;
+  double block_process_ = std::numeric_limits<double>::quiet_NaN();  // latest block's
   std::vector<Learned> learned_;
   bool state_changed_ = false;
   bool levels_changed_ = false;
