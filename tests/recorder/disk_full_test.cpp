@@ -107,13 +107,7 @@ double metric(prometheus::Registry& r, const std::string& family, const std::str
 
 class DiskFull : public testing::Test {
  protected:
-  void SetUp() override {
-    dir_ =
-        fs::temp_directory_path() / ("vibfuse-disk-" + std::to_string(::getpid()) + "-" +
-                                     testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
+  void SetUp() override { dir_ = fresh_test_dir("vibfuse-disk-"); }
   void TearDown() override { fs::remove_all(dir_); }
 
   RecorderSettings settings() const {

@@ -42,13 +42,7 @@ outputs::Event alarm_event(std::uint32_t ch, std::int64_t index, std::uint8_t fr
 /// Fresh temporary directory per test, removed afterwards.
 class RecorderTest : public testing::Test {
  protected:
-  void SetUp() override {
-    dir_ =
-        fs::temp_directory_path() / ("vibfuse-rec-" + std::to_string(::getpid()) + "-" +
-                                     testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
+  void SetUp() override { dir_ = vibfuse::recorder::test::fresh_test_dir("vibfuse-rec-"); }
   void TearDown() override { fs::remove_all(dir_); }
 
   RecorderSettings settings() const {

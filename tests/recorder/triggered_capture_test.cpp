@@ -23,13 +23,7 @@ using test::value;
 
 class TriggeredCapture : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("vibfuse-trig-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
+  void SetUp() override { dir_ = vibfuse::recorder::test::fresh_test_dir("vibfuse-trig-"); }
   void TearDown() override { fs::remove_all(dir_); }
   RecorderSettings settings() const {
     RecorderSettings s;

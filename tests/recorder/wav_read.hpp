@@ -1,6 +1,10 @@
 #pragma once
-// Shared by the recorder tests: a test signal exactly representable in float32, and WAV files
-// read back with sox/soxi (an independent reader that handles IEEE-float format 3).
+// Shared by the recorder tests: a test signal exactly representable in float32, a fresh
+// directory per test, and WAV files read back with sox/soxi (an independent reader that handles
+// IEEE-float format 3).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -15,6 +19,17 @@ namespace vibfuse::recorder::test {
 /// integers and would clip or round anything else.
 inline double value(std::int64_t idx) {
   return static_cast<double>((idx % 8192) - 4096) / 8192.0;
+}
+
+/// A fresh, empty temporary directory named after `prefix`, the process and the running test
+/// (the fixtures remove it in TearDown).
+inline std::filesystem::path fresh_test_dir(const std::string& prefix) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   (prefix + std::to_string(::getpid()) + "-" +
+                    testing::UnitTest::GetInstance()->current_test_info()->name());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
 }
 
 inline std::string run_capture(const std::string& cmd) {
