@@ -14,33 +14,27 @@ function(vibfuse_missing_dependency option what package)
                       "with -D${option}=OFF to build without this plugin.")
 endfunction()
 
-if(VIBFUSE_WITH_MODBUS)
-  pkg_check_modules(MODBUS IMPORTED_TARGET libmodbus)
-  if(NOT MODBUS_FOUND)
-    vibfuse_missing_dependency(VIBFUSE_WITH_MODBUS "libmodbus (pkg-config libmodbus)"
-                               libmodbus-dev)
+# vibfuse_plugin_library(OPTION PREFIX MODULE PACKAGE [GLOBAL]): with OPTION ON, the pkg-config
+# MODULE as PkgConfig::PREFIX, or a configure error naming the Debian PACKAGE.
+function(vibfuse_plugin_library option prefix module package)
+  if(NOT ${option})
+    return()
   endif()
-endif()
-if(VIBFUSE_WITH_MQTT)
-  pkg_check_modules(MOSQUITTO IMPORTED_TARGET GLOBAL libmosquitto)
-  if(NOT MOSQUITTO_FOUND)
-    vibfuse_missing_dependency(VIBFUSE_WITH_MQTT "libmosquitto (pkg-config libmosquitto)"
-                               libmosquitto-dev)
+  pkg_check_modules(${prefix} IMPORTED_TARGET ${ARGN} ${module})
+  if(NOT ${prefix}_FOUND)
+    vibfuse_missing_dependency(${option} "${module} (pkg-config ${module})" ${package})
   endif()
-endif()
+endfunction()
+
+vibfuse_plugin_library(VIBFUSE_WITH_MODBUS MODBUS libmodbus libmodbus-dev)
+vibfuse_plugin_library(VIBFUSE_WITH_MQTT MOSQUITTO libmosquitto libmosquitto-dev GLOBAL)
+vibfuse_plugin_library(VIBFUSE_WITH_SYSTEMD SYSTEMD libsystemd libsystemd-dev)
 if(VIBFUSE_WITH_CAN)
   include(CheckIncludeFileCXX)
   check_include_file_cxx(linux/can/raw.h VIBFUSE_HAVE_LINUX_CAN_RAW_H)
   if(NOT VIBFUSE_HAVE_LINUX_CAN_RAW_H)
     vibfuse_missing_dependency(VIBFUSE_WITH_CAN "the SocketCAN header linux/can/raw.h"
                                linux-libc-dev)
-  endif()
-endif()
-if(VIBFUSE_WITH_SYSTEMD)
-  pkg_check_modules(SYSTEMD IMPORTED_TARGET libsystemd)
-  if(NOT SYSTEMD_FOUND)
-    vibfuse_missing_dependency(VIBFUSE_WITH_SYSTEMD "libsystemd (pkg-config libsystemd)"
-                               libsystemd-dev)
   endif()
 endif()
 message(STATUS "vibfuse plugins: modbus=${VIBFUSE_WITH_MODBUS} mqtt=${VIBFUSE_WITH_MQTT} "
