@@ -1,9 +1,11 @@
-// The recorder: continuous WAV rotation and retention, the pre-trigger rings and event captures
-// with their sidecars, and the publisher loop. Over 400 lines because the capture state machine
-// (ring, pending trigger, running capture) is one piece that does not split cleanly; settings,
-// the capture routes (captures.cpp), the sidecar (sidecar.cpp) and WAV I/O (wav.cpp) are apart.
+// The recorder: continuous WAV rotation, the pre-trigger rings and event captures with their
+// sidecars, and the publisher loop. Over 400 lines because the capture state machine (ring,
+// pending trigger, running capture) is one piece that does not split cleanly; the settings
+// (settings.cpp), retention and the disk-error state (storage.cpp), the capture routes
+// (captures.cpp), the sidecar (sidecar.cpp) and WAV I/O (wav.cpp) are apart.
 #include "vibfuse/recorder/recorder.hpp"
 
+#include "recorder_internal.hpp"
 #include "vibfuse/web/adopt.hpp"
 
 #include <prometheus/counter.h>
@@ -14,8 +16,10 @@
 
 #include <algorithm>
 #include <boost/asio/io_context.hpp>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <map>
@@ -54,12 +58,6 @@ TriggerReason reason_from_name(std::string_view n) {
 
 namespace {
 
-std::int64_t clock_ns(clockid_t id) {
-  timespec ts{};
-  clock_gettime(id, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
 /// Channel names become file-name prefixes: anything outside [A-Za-z0-9._-] becomes '_'.
 std::string safe_name(const std::string& n) {
   std::string out = n.empty() ? std::string("channel") : n;
@@ -73,6 +71,7 @@ std::string safe_name(const std::string& n) {
 }
 
 /// UTC time as 20261214T153000.123Z (sortable, no characters special to shells).
+
 std::string utc_stamp(std::int64_t realtime_ns) {
   const std::time_t secs = static_cast<std::time_t>(realtime_ns / 1'000'000'000);
   const auto ms = static_cast<int>((realtime_ns / 1'000'000) % 1000);
@@ -86,126 +85,6 @@ std::string utc_stamp(std::int64_t realtime_ns) {
 
 }  // namespace
 
-const config::Schema<RecorderSettings>& RecorderSettings::schema() {
-  static const config::Schema<RecorderSettings> s = [] {
-    config::Schema<RecorderSettings> sc("recorder publisher settings");
-    sc.field("dir", &RecorderSettings::dir,
-             {.doc = "directory of the recordings (created if missing); event captures go to "
-                     "its events/ subdirectory."})
-        .field("channels", &RecorderSettings::channels,
-               {.doc = "channel names to record; empty or absent records every channel."})
-        .field("continuous", &RecorderSettings::continuous,
-               {.doc = "write rotating continuous recordings; false keeps only event captures."})
-        .field("rotate_period_s", &RecorderSettings::rotate_period_s,
-               {.doc = "start a new file after this much signal (sample clock), s.",
-                .min = 1.0,
-                .max = 7 * 86400.0})
-        .field("rotate_bytes", &RecorderSettings::rotate_bytes,
-               {.doc = "start a new file before one would exceed this size, bytes.",
-                .min = 4096,
-                .max = 2147483648.0})
-        .field("retention_bytes", &RecorderSettings::retention_bytes,
-               {.doc = "total size of continuous recordings kept; the oldest files are deleted "
-                       "first, bytes.",
-                .min = 4096})
-        .field("header_update_period_s", &RecorderSettings::header_update_period_s,
-               {.doc = "how often the sizes in open files' headers are refreshed, s (after a "
-                       "crash, files are repaired at the next start anyway).",
-                .min = 0.01,
-                .max = 3600.0})
-        .field("event_pre_s", &RecorderSettings::event_pre_s,
-               {.doc = "signal kept before a trigger in an event capture, s.",
-                .min = 0.0,
-                .max = 600.0})
-        .field("event_post_s", &RecorderSettings::event_post_s,
-               {.doc = "signal recorded from the trigger on in an event capture, s.",
-                .max = 600.0,
-                .positive = true})
-        .field("event_retention_bytes", &RecorderSettings::event_retention_bytes,
-               {.doc = "total size of event captures kept; the oldest are deleted first, bytes.",
-                .min = 4096})
-        .field("trigger_abs_threshold_m_s2", &RecorderSettings::trigger_abs_threshold_m_s2,
-               {.doc = "start an event capture when abs(a) exceeds this, m/s^2; 0 disables (alarm "
-                       "events still trigger captures).",
-                .min = 0.0})
-        .field("event_on_alarm", &RecorderSettings::event_on_alarm,
-               {.doc = "vibration alarm rises that start an event capture of their channel: alert "
-                       "(into alert or danger), danger (into danger only), off.",
-                .choices = {"alert", "danger", "off"}})
-        .field("event_on_sensor_health", &RecorderSettings::event_on_sensor_health,
-               {.doc = "sensor-health alarm rises (clipping, sensors_disagree, ...) also start a "
-                       "capture."})
-        .field("event_max_delay_s", &RecorderSettings::event_max_delay_s,
-               {.doc = "how late an alarm may reach the recorder and still get its whole "
-                       "pre-trigger window (the ring holds event_pre_s plus this), s.",
-                .min = 0.0,
-                .max = 60.0});
-    return sc;
-  }();
-  return s;
-}
-
-/// Prometheus families of the recorder.
-struct Recorder::Metrics {
-  prometheus::Counter* samples;
-  prometheus::Counter* opened;
-  prometheus::Counter* deleted;
-  prometheus::Counter* repaired;
-  prometheus::Counter* invalid;
-  prometheus::Counter* events;
-  prometheus::Counter* trig_accepted;
-  prometheus::Counter* trig_absorbed;
-  prometheus::Counter* trig_ignored;
-  prometheus::Counter* trig_lost;
-  prometheus::Counter* errors;
-  prometheus::Counter* lost;
-  prometheus::Gauge* bytes;
-  explicit Metrics(prometheus::Registry& r) {
-    samples = &prometheus::BuildCounter()
-                   .Name("vibfuse_recorder_samples_total")
-                   .Help("Samples written to continuous recordings")
-                   .Register(r)
-                   .Add({});
-    auto& files = prometheus::BuildCounter()
-                      .Name("vibfuse_recorder_files_total")
-                      .Help("Recorder files by what happened to them")
-                      .Register(r);
-    opened = &files.Add({{"action", "opened"}});
-    deleted = &files.Add({{"action", "deleted"}});
-    repaired = &files.Add({{"action", "repaired"}});
-    invalid = &files.Add({{"action", "invalid"}});
-    events = &prometheus::BuildCounter()
-                  .Name("vibfuse_recorder_events_total")
-                  .Help("Event captures started")
-                  .Register(r)
-                  .Add({});
-    auto& trig =
-        prometheus::BuildCounter()
-            .Name("vibfuse_recorder_triggers_total")
-            .Help("Trigger events (alarm rises, manual) taken from the event bus, by outcome")
-            .Register(r);
-    trig_accepted = &trig.Add({{"outcome", "accepted"}});
-    trig_absorbed = &trig.Add({{"outcome", "absorbed"}});
-    trig_ignored = &trig.Add({{"outcome", "ignored"}});
-    trig_lost = &trig.Add({{"outcome", "lost"}});
-    errors = &prometheus::BuildCounter()
-                  .Name("vibfuse_recorder_write_errors_total")
-                  .Help("Failed file operations (disk full, permissions, ...)")
-                  .Register(r)
-                  .Add({});
-    lost = &prometheus::BuildCounter()
-                .Name("vibfuse_recorder_lost_samples_total")
-                .Help("Samples not recorded because of write errors")
-                .Register(r)
-                .Add({});
-    bytes = &prometheus::BuildGauge()
-                 .Name("vibfuse_recorder_bytes")
-                 .Help("Bytes of continuous recordings on disk")
-                 .Register(r)
-                 .Add({});
-  }
-};
-
 /// Per-channel state: the open recording and the event capture machinery.
 struct Recorder::Channel {
   std::uint32_t id = 0;  // ChannelInfo::id
@@ -214,9 +93,8 @@ struct Recorder::Channel {
   std::uint32_t rate_hz = 0;
   std::string name;
   WavWriter rec;
-  std::int64_t next_index = 0;      // expected first_index of the next block
-  std::int64_t retry_after_ns = 0;  // after a write error, steady ns
-  std::uint64_t max_samples = 0;    // per file, from rotate_period_s
+  std::int64_t next_index = 0;    // expected first_index of the next block
+  std::uint64_t max_samples = 0;  // per file, from rotate_period_s
   // Event capture: the pre-trigger ring (float32, as written; pre_n + the allowed event delay),
   // holding the pre_filled contiguous samples that end at next_index, and the running capture.
   std::vector<float> pre;
@@ -254,8 +132,8 @@ struct Recorder::Channel {
 };
 
 Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channels,
-                   prometheus::Registry* registry)
-    : s_(std::move(s)), info_(std::move(channels)) {
+                   prometheus::Registry* registry, FileOps* ops)
+    : s_(std::move(s)), info_(std::move(channels)), ops_(ops) {
   if (registry == nullptr) {
     own_registry_ = std::make_shared<prometheus::Registry>();
     registry = own_registry_.get();
@@ -282,7 +160,22 @@ Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channel
     c->pre_n = static_cast<std::size_t>(std::llround(s_.event_pre_s * ci.fs_hz));
     c->pre.assign(
         c->pre_n + static_cast<std::size_t>(std::llround(s_.event_max_delay_s * ci.fs_hz)), 0.0F);
+    if (ops_ != nullptr) {
+      c->rec.use(*ops_);
+      c->ev.use(*ops_);
+    }
     ch_.push_back(std::move(c));
+  }
+  // Retention acts on closed files; the open ones (one per channel) must fit beside them.
+  std::uint64_t open_max = 0;
+  for (const auto& c : ch_) {
+    if (c->enabled) open_max += std::min(s_.rotate_bytes, kWavHeaderBytes + 4 * c->max_samples);
+  }
+  if (s_.continuous && open_max > s_.retention_bytes) {
+    spdlog::warn(
+        "recorder: retention_bytes {} is below the {} bytes the open files can reach; "
+        "the budget cannot be held",
+        s_.retention_bytes, open_max);
   }
   std::error_code ec;
   fs::create_directories(fs::path(s_.dir) / "events", ec);
@@ -298,38 +191,6 @@ Recorder::~Recorder() {
   close();
 }
 
-void Recorder::scan_existing() {
-  for (const bool events : {false, true}) {
-    const fs::path dir = events ? fs::path(s_.dir) / "events" : fs::path(s_.dir);
-    std::vector<std::pair<fs::file_time_type, Closed>> found;
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(dir, ec)) {
-      if (!e.is_regular_file() || e.path().extension() != ".wav") continue;
-      std::string err;
-      const auto r = repair_wav(e.path().string(), err);
-      if (r == RepairResult::kInvalid) {
-        ++stats_.files_invalid;
-        m_->invalid->Increment();
-        spdlog::warn("recorder: {}: {}; left alone, not counted for retention", e.path().string(),
-                     err);
-        continue;
-      }
-      if (r == RepairResult::kRepaired) {
-        ++stats_.files_repaired;
-        m_->repaired->Increment();
-        spdlog::warn("recorder: repaired header of {} (left by a crash)", e.path().string());
-      }
-      std::error_code ec2;
-      const auto size = fs::file_size(e.path(), ec2);
-      found.push_back({fs::last_write_time(e.path(), ec2), Closed{e.path().string(), size}});
-    }
-    std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
-      return a.first != b.first ? a.first < b.first : a.second.path < b.second.path;
-    });
-    for (auto& f : found) (events ? closed_events_ : closed_recordings_).push_back(f.second);
-  }
-}
-
 void Recorder::open_recording(Channel& c, const outputs::FusedBlock& b) {
   const std::string path =
       (fs::path(s_.dir) / (c.name + "-" + utc_stamp(b.mono_time_ns + realtime_offset_ns_) + "-" +
@@ -337,12 +198,11 @@ void Recorder::open_recording(Channel& c, const outputs::FusedBlock& b) {
           .string();
   std::string err;
   if (!c.rec.open(path, c.rate_hz, err)) {
-    ++stats_.write_errors;
-    m_->errors->Increment();
-    c.retry_after_ns = clock_ns(CLOCK_MONOTONIC) + 1'000'000'000;
-    spdlog::error("recorder: cannot create {}; retrying in 1 s", err);
+    if (!degraded_) spdlog::error("recorder: cannot create {}", err);
+    count_error(c.rec.last_errno(), true);
     return;
   }
+  open_rec_bytes_ += c.rec.file_bytes();
   ++stats_.files_opened;
   m_->opened->Increment();
 }
@@ -351,26 +211,39 @@ void Recorder::close_recording(Channel& c) {
   if (!c.rec.is_open()) return;
   const std::string path = c.rec.path();
   const auto bytes = c.rec.file_bytes();
+  open_rec_bytes_ -= bytes;
+  if (c.rec.samples() == 0) {
+    c.rec.discard();  // a header alone (its first write failed) is no recording
+    return;
+  }
   c.rec.close();
   closed_recordings_.push_back({path, bytes});
+  closed_rec_bytes_ += bytes;
   enforce_retention();
 }
 
 bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t position,
                            std::int64_t trigger_time_ns, TriggerReason why) {
-  ++stats_.events_started;
-  m_->events->Increment();
+  auto failed = [&] {
+    if (why != TriggerReason::kThreshold) {  // threshold captures are no bus trigger
+      ++stats_.triggers_failed;
+      m_->trig_failed->Increment();
+    }
+    return false;
+  };
+  if (!may_write()) return failed();
   const std::string path = (fs::path(s_.dir) / "events" /
                             (c.name + "-" + utc_stamp(trigger_time_ns + realtime_offset_ns_) + "-" +
                              std::to_string(trigger_index) + "-" + reason_name(why) + ".wav"))
                                .string();
   std::string err;
   if (!c.ev.open(path, c.rate_hz, err)) {
-    ++stats_.write_errors;
-    m_->errors->Increment();
-    spdlog::error("recorder: event capture: {}", err);
-    return false;
+    if (!degraded_) spdlog::error("recorder: event capture: {}", err);
+    count_error(c.ev.last_errno(), true);
+    return failed();
   }
+  ++stats_.events_started;
+  m_->events->Increment();
   spdlog::info("recorder: event capture ({}) on {} -> {}", reason_name(why), c.name, path);
   c.ev_trigger_index = trigger_index;
   c.ev_trigger_time_ns = trigger_time_ns + realtime_offset_ns_;
@@ -412,10 +285,15 @@ bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t 
       left -= k;
     }
     if (!ok) {
-      ++stats_.write_errors;
-      m_->errors->Increment();
+      // Without its pre-trigger part the capture is not what it says: remove it.
+      if (!degraded_) spdlog::error("recorder: event capture {}: write failed", path);
+      count_error(c.ev.last_errno(), true);
+      c.ev.discard();
+      return failed();
     }
+    write_ok();
   }
+  open_ev_bytes_ += c.ev.file_bytes();
   c.post_left = static_cast<std::uint64_t>(
       std::max<std::int64_t>(0, trigger_index + post_n - std::max(position, trigger_index)));
   if (c.post_left == 0) finish_event(c);
@@ -476,20 +354,31 @@ void Recorder::add_lost_triggers(std::uint64_t n) {
 void Recorder::finish_event(Channel& c) {
   if (!c.ev.is_open()) return;
   const std::string path = c.ev.path();
-  const auto bytes = c.ev.file_bytes();
+  auto bytes = c.ev.file_bytes();
+  open_ev_bytes_ -= bytes;
+  if (c.ev.samples() == 0) {  // nothing was captured (its first write failed)
+    c.ev.discard();
+    c.post_left = 0;
+    return;
+  }
   c.side.samples = c.ev.samples();
   c.ev.close();
   c.post_left = 0;
   ++stats_.events_written;
   std::string err;
-  if (write_sidecar(path, c.side, err)) {
+  const bool side_ok = write_sidecar(path, c.side, err);
+  const int side_errno = errno;
+  if (side_ok) {
     ++stats_.sidecars_written;
+    std::error_code none;
+    const auto side = fs::file_size(sidecar_path(path), none);
+    if (!none) bytes += side;
   } else {
-    ++stats_.write_errors;
-    m_->errors->Increment();
     spdlog::error("recorder: capture sidecar: {}", err);
+    count_error(side_errno, false);
   }
   closed_events_.push_back({path, bytes});
+  closed_ev_bytes_ += bytes;
   announce_capture(c, path);
   enforce_retention();
 }
@@ -525,20 +414,30 @@ void Recorder::consume(const outputs::FusedBlock& b) {
                             c.rec.file_bytes() + 4ULL * b.count > s_.rotate_bytes)) {
       close_recording(c);
     }
-    if (!c.rec.is_open() && clock_ns(CLOCK_MONOTONIC) >= c.retry_after_ns) open_recording(c, b);
-    if (c.rec.is_open()) {
-      if (c.rec.write(b.samples.data(), b.count)) {
-        stats_.samples_written += b.count;
-        m_->samples->Increment(b.count);
-      } else {
-        ++stats_.write_errors;
-        m_->errors->Increment();
-        spdlog::error("recorder: write to {} failed; starting a new file in 1 s", c.rec.path());
-        close_recording(c);
-        c.retry_after_ns = clock_ns(CLOCK_MONOTONIC) + 1'000'000'000;
+    // While degraded, nothing is tried before the backoff has passed: one failure per retry,
+    // not one per block and channel.
+    bool wrote = false;
+    if (!may_write()) {
+      // These samples will be missing, and a WAV file has no timestamps: the file ends here.
+      close_recording(c);
+    } else {
+      if (!c.rec.is_open()) open_recording(c, b);
+      if (c.rec.is_open()) {
+        if (c.rec.write(b.samples.data(), b.count)) {
+          wrote = true;
+          stats_.samples_written += b.count;
+          m_->samples->Increment(b.count);
+          open_rec_bytes_ += 4ULL * b.count;
+          write_ok();
+          if (closed_rec_bytes_ + open_rec_bytes_ > s_.retention_bytes) enforce_retention();
+        } else {
+          if (!degraded_) spdlog::error("recorder: write to {} failed", c.rec.path());
+          count_error(c.rec.last_errno(), true);
+          close_recording(c);  // keeps the samples written so far (a header alone is removed)
+        }
       }
     }
-    if (!c.rec.is_open()) {
+    if (!wrote) {
       stats_.samples_lost += b.count;
       m_->lost->Increment(b.count);
     }
@@ -556,14 +455,27 @@ void Recorder::consume(const outputs::FusedBlock& b) {
   while (i < n) {
     if (c.ev.is_open()) {
       const auto k = static_cast<std::size_t>(std::min<std::uint64_t>(n - i, c.post_left));
-      if (!c.ev.write(x + i, k)) {
-        ++stats_.write_errors;
-        m_->errors->Increment();
-      }
       // The captured samples also feed the ring so back-to-back events keep their pre-trigger.
       c.push_pre(x + i, k);
       i += k;
+      const bool can = may_write();
+      if (!can || !c.ev.write(x + i - k, k)) {
+        // An incomplete capture is removed, never left short on disk.
+        if (can) count_error(c.ev.last_errno(), true);
+        spdlog::error("recorder: event capture {} could not be completed; removed", c.ev.path());
+        open_ev_bytes_ -= c.ev.file_bytes();
+        c.ev.discard();
+        c.post_left = 0;
+        if (c.ev_reason != TriggerReason::kThreshold) {
+          ++stats_.triggers_failed;
+          m_->trig_failed->Increment();
+        }
+        continue;
+      }
+      open_ev_bytes_ += 4ULL * k;
+      write_ok();
       c.post_left -= k;
+      if (closed_ev_bytes_ + open_ev_bytes_ > s_.event_retention_bytes) enforce_retention();
       if (c.post_left == 0) finish_event(c);
       continue;
     }
@@ -621,47 +533,10 @@ void Recorder::tick() {
   last_header_update_ns_ = now;
   realtime_offset_ns_ = clock_ns(CLOCK_REALTIME) - now;
   for (auto& c : ch_) {
-    bool ok = !c->rec.is_open() || c->rec.update_header();
-    ok = (!c->ev.is_open() || c->ev.update_header()) && ok;
-    if (!ok) {
-      ++stats_.write_errors;
-      m_->errors->Increment();
-    }
+    if (c->rec.is_open() && !c->rec.update_header()) count_error(c->rec.last_errno(), false);
+    if (c->ev.is_open() && !c->ev.update_header()) count_error(c->ev.last_errno(), false);
   }
   enforce_retention();
-}
-
-void Recorder::enforce_retention() {
-  auto trim = [this](std::deque<Closed>& files, std::uint64_t open_bytes, std::uint64_t limit) {
-    std::uint64_t total = open_bytes;
-    for (const auto& f : files) total += f.bytes;
-    while (!files.empty() && total > limit) {
-      std::error_code ec;
-      fs::remove(files.front().path, ec);
-      std::error_code ignored;  // a capture's sidecar goes with it (continuous files have none)
-      fs::remove(sidecar_path(files.front().path), ignored);
-      if (ec) {
-        ++stats_.write_errors;
-        m_->errors->Increment();
-        spdlog::warn("recorder: cannot delete {}: {}", files.front().path, ec.message());
-      } else {
-        ++stats_.files_deleted;
-        m_->deleted->Increment();
-      }
-      total -= files.front().bytes;
-      files.pop_front();
-    }
-    return total;
-  };
-  std::uint64_t open_rec = 0;
-  std::uint64_t open_ev = 0;
-  for (const auto& c : ch_) {
-    if (c->rec.is_open()) open_rec += c->rec.file_bytes();
-    if (c->ev.is_open()) open_ev += c->ev.file_bytes();
-  }
-  const auto total = trim(closed_recordings_, open_rec, s_.retention_bytes);
-  m_->bytes->Set(static_cast<double>(total));
-  trim(closed_events_, open_ev, s_.event_retention_bytes);
 }
 
 void Recorder::close() {
