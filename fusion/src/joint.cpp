@@ -61,16 +61,29 @@ Joint::Joint(const ChannelParams& p)
     bad("noise_window_s must be >= 0 s (got " + std::to_string(p.noise_window_s) + ")");
   }
   noise_window_ = std::llround(p.noise_window_s * p.fs2_hz / p.ratio);
+  if (p.noise == NoiseSource::automatic && noise_window_ <= 0) {
+    bad("noise: auto needs noise_window_s > 0 (the window its estimates come from)");
+  }
   // A flat quartz measures the vibration itself in the band: with a band to keep, the denoiser
   // takes the quartz samples too (quartz_aided.hpp). A modelled roll-off would need its states
   // in the signal model; there the piezo-only stage 2 runs after the joint correction.
   const double var1 =
       p.drift.observation_var - std::min(p.denoise.measurement_var, p.drift.observation_var);
+  const auto ring = pow2_at_least(static_cast<std::size_t>(lag_ + kPiece + 2 * r_ + 2));
+  var2_ = std::min(p.denoise.measurement_var, p.drift.observation_var);
+  var1_ = var1;
+  stats_.piezo_var_in_use = var2_;
+  stats_.quartz_var_in_use = var1_;
   if (hq_.empty() && p.denoise.method == DenoiseMethod::steady_state &&
       p.denoise.signal_bandwidth_hz > 0.0 && var1 > 0.0) {
-    denoiser_ = make_quartz_aided(p, var1);
+    denoiser_ = make_quartz_aided(p, var1, lag_, ring);
+    if (lag_ > 0) {
+      // The fixed-lag denoiser's quartz updates already carry what the quartz says about the
+      // piezo's noise; the noise share of the drift observation would count it twice.
+      d_.noise_gain.clear();
+      scratch_.assign(static_cast<std::size_t>(kPiece), 0.0);
+    }
   }
-  const auto ring = pow2_at_least(static_cast<std::size_t>(lag_ + kPiece + 2 * r_ + 2));
   mask_ = ring - 1;
   raw_.assign(ring, kNaN);
   filt_.assign(ring, kNaN);
@@ -127,7 +140,7 @@ void Joint::restart(std::int64_t first_k2) {
   have_high_ = true;
   mark_missing(first_k2 - lag_, first_k2);  // the lag line starts empty
   next_emit_ = first_k2 - lag_;
-  next_k2_ = valid_from_ = first_k2;
+  next_k2_ = valid_from_ = pushed_ = first_k2;
   hq_primed_ = false;
   phase_ = floor_mod((d_.point ? 0 : d_.half) - first_k2, r_) + 1;
 }
@@ -143,7 +156,7 @@ void Joint::jump(std::int64_t first_k2) {
   mark_missing(std::max(next_k2_, first_k2 - lag_), first_k2);
   if (denoiser_) denoiser_->reset();  // its history ends at the gap
   next_emit_ = first_k2 - lag_;
-  next_k2_ = valid_from_ = first_k2;
+  next_k2_ = valid_from_ = pushed_ = first_k2;
   hq_primed_ = false;
   phase_ = floor_mod((d_.point ? 0 : d_.half) - first_k2, r_) + 1;
 }
@@ -160,6 +173,7 @@ void Joint::process(std::int64_t first_k2, std::span<const double> x2, std::span
   for (std::int64_t i0 = 0; i0 < n; i0 += kPiece) {
     const std::int64_t i1 = std::min(n, i0 + kPiece);
     ingest(first_k2 + i0, x2.data() + i0, i1 - i0);
+    if (smooths()) smooth(first_k2 + i0, i1 - i0);
     emit_until(next_k2_ - lag_);
   }
   out_ = {};
@@ -296,20 +310,65 @@ void Joint::estimate_noise(std::int64_t k1) {
     const double fs2 = params_.fs2_hz, fs1 = params_.fs2_hz / params_.ratio;
     stats_.noise_density_piezo = v2 > 0.0 ? std::sqrt(2.0 * v2 / fs2) : 0.0;
     stats_.noise_density_quartz = v1 > 0.0 ? std::sqrt(2.0 * v1 / fs1) : 0.0;
+    if (params_.noise == NoiseSource::automatic) adopt_noise(v2, v1);
   }
   noise_n_ = noise_n1_ = 0;
   noise_s0_ = noise_s1_ = noise_hph_ = 0.0;
 }
 
+void Joint::smooth(std::int64_t k0, std::int64_t n) {
+  // Drift-corrected with the newest drift estimate (the one a causal chain would use) and fed
+  // to the fixed-lag denoiser, which keeps the lag line's estimates itself.
+  const std::span<double> x = std::span(scratch_).first(static_cast<std::size_t>(n));
+  for (std::int64_t t = 0; t < n; ++t) {
+    x[static_cast<std::size_t>(t)] = raw_[static_cast<std::size_t>(k0 + t) & mask_];
+  }
+  drift_->correct(k0, x, x);
+  denoiser_->push(k0, x, QuartzView{x1_val_.data(), x1_tag_.data(), low_mask_});
+  pushed_ = k0 + n;
+}
+
+void Joint::adopt_noise(double v2, double v1) {
+  // Densities that moved by more than the tolerance (10 %) from those in use replace them: the
+  // drift filter's R and the piezo-noise share (both linear in the variances, so no Riccati
+  // iteration and no allocation). The band-limited denoiser keeps its configured gains (their
+  // periodic Riccati iteration is a construction-time job; docs/fusion.md).
+  constexpr double kTolerance = 0.1;
+  if (!(v2 > 0.0) || !(v1 > 0.0)) return;
+  const auto moved = [](double v, double in_use) {
+    return !(in_use > 0.0) || std::abs(std::sqrt(v / in_use) - 1.0) > kTolerance;
+  };
+  if (!moved(v2, var2_) && !moved(v1, var1_)) return;
+  const double scale = var2_ > 0.0 ? v2 / var2_ : 0.0;
+  for (double& g : d_.noise_gain) g *= scale;
+  var2_ = v2;
+  var1_ = v1;
+  d_.var_piezo = v2 * d_.piezo_lag0;
+  d_.var_quartz = v1 * d_.quartz_lag0;
+  drift_->set_observation_var(d_.observation_var());
+  stats_.piezo_var_in_use = v2;
+  stats_.quartz_var_in_use = v1;
+  ++stats_.noise_adoptions;
+}
+
 void Joint::emit_until(std::int64_t end) {
   if (out_.empty()) return;
   end = std::min(end, next_k2_ - lag_);
+  if (smooths()) end = std::min(end, pushed_ - lag_);  // its lag line is complete up to there
   while (next_emit_ < end) {
     const std::size_t slot = static_cast<std::size_t>(next_emit_) & mask_;
     const std::size_t run =
         std::min(static_cast<std::size_t>(end - next_emit_), raw_.size() - slot);
     const std::span<double> o =
         out_.subspan(static_cast<std::size_t>(next_emit_ - out_first_), run);
+    if (smooths()) {
+      denoiser_->take(next_emit_, o);
+      for (std::size_t t = 0; t < run; ++t) {
+        if (std::isnan(raw_[slot + t])) o[t] = kNaN;  // a gap or a rejected sample
+      }
+      next_emit_ += static_cast<std::int64_t>(run);
+      continue;
+    }
     std::copy_n(raw_.data() + slot, run, o.data());
     drift_->correct(next_emit_, o, o);
     // Reading a correction frees its slot for the index that will reuse it.

@@ -86,6 +86,8 @@ class Joint {
   /// True when the joint estimator runs the band-limited denoiser itself (quartz-aided, for a
   /// flat quartz and a configured band): the channel's stage 2 then passes through.
   [[nodiscard]] bool denoises() const { return denoiser_ != nullptr; }
+  /// True when that denoiser is the fixed-lag smoother (a lag > 0): it then keeps the lag line.
+  [[nodiscard]] bool smooths() const { return denoiser_ != nullptr && lag_ > 0; }
   /// Restarts the band-limited denoiser (after a gap its history is stale).
   void reset_denoiser() {
     if (denoiser_) denoiser_->reset();
@@ -102,6 +104,8 @@ class Joint {
   void apply(std::int64_t k1, double o);
   void estimate_noise(std::int64_t k1);
   void emit_until(std::int64_t end);
+  void smooth(std::int64_t k0, std::int64_t n);
+  void adopt_noise(double v2, double v1);
 
   ChannelParams params_;
   JointDesign d_;
@@ -121,6 +125,8 @@ class Joint {
   std::int64_t valid_from_ = 0;  ///< first index of the current gap-free run
   std::int64_t next_emit_ = 0;   ///< index of the next output sample
   std::int64_t phase_ = 0;       ///< samples until the next observation point (r k1 + t_obs)
+  std::int64_t pushed_ = 0;      ///< smooths(): next index to feed the fixed-lag denoiser
+  std::vector<double> scratch_;  ///< smooths(): one piece, drift-corrected
   // Output span of the running process() call (emission writes to it), else empty.
   std::span<double> out_;
   std::int64_t out_first_ = 0;
@@ -130,6 +136,7 @@ class Joint {
   std::int64_t noise_n_ = 0, noise_n1_ = 0;
   double noise_s0_ = 0.0, noise_s1_ = 0.0, noise_hph_ = 0.0;
   double prev_innov_ = 0.0;
+  double var2_ = 0.0, var1_ = 0.0;  ///< the piezo / quartz noise variances in use, unit^2
   std::int64_t prev_k1_ = std::numeric_limits<std::int64_t>::min();
 
   // Low-rate rings, indexed by k1 & low_mask_, tagged with k1 (gaps and late data).

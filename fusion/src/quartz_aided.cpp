@@ -39,8 +39,9 @@ class QuartzAided final : public QuartzAidedDenoiser {
   using Mat = Eigen::Matrix<double, N, N>;
 
  public:
-  QuartzAided(const Mat& f, const Mat& q, double r2, double r1, int ratio)
-      : f_(f), ratio_(ratio), k_(static_cast<std::size_t>(ratio)) {
+  QuartzAided(const Mat& f, const Mat& q, double r2, double r1, int ratio, std::int64_t lag,
+              std::size_t ring)
+      : f_(f), ratio_(ratio), k_(static_cast<std::size_t>(ratio)), lag_(lag) {
     // One period from phase 0: the quartz update (phase 0 only), the piezo update, the
     // prediction to the next sample. Iterated until the prior at phase 0 repeats: the periodic
     // steady state, which the time-varying filter reaches from any start.
@@ -78,19 +79,85 @@ class QuartzAided final : public QuartzAidedDenoiser {
     // amplitude must be right in the band it is configured for: divide by the filter's gain for
     // a constant measured by both sensors, per phase, found by running the periodic filter on it.
     Vec s = Vec::Zero();
-    std::vector<double> g(static_cast<std::size_t>(ratio), 1.0);
+    const auto ur = static_cast<std::size_t>(ratio);
+    std::vector<double> g(ur, 1.0), e_piezo(ur, 0.0);
+    double e_quartz = 0.0;
     for (int period = 0; period < 100000; ++period) {
       double change = 0.0;
-      for (int j = 0; j < ratio; ++j) {
+      for (std::size_t j = 0; j < ur; ++j) {
         Vec sp = f_ * s;
-        if (j == 0) sp += kq_ * (1.0 - sp(0));
-        s = sp + k_[static_cast<std::size_t>(j)] * (1.0 - sp(0));
-        change = std::max(change, std::abs(s(0) - g[static_cast<std::size_t>(j)]));
-        g[static_cast<std::size_t>(j)] = s(0);
+        if (j == 0) {
+          e_quartz = 1.0 - sp(0);
+          sp += kq_ * e_quartz;
+        }
+        e_piezo[j] = 1.0 - sp(0);
+        s = sp + k_[j] * e_piezo[j];
+        change = std::max(change, std::abs(s(0) - g[j]));
+        g[j] = s(0);
       }
       if (change < 1e-15) break;
     }
-    for (int j = 0; j < ratio; ++j) inv_gain_.push_back(1.0 / g[static_cast<std::size_t>(j)]);
+    for (std::size_t j = 0; j < ur; ++j) inv_gain_.push_back(1.0 / g[j]);
+    if (lag_ > 0) design_smoother(q, r2, r1, ring, g, e_piezo, e_quartz);
+  }
+
+  void push(std::int64_t first, std::span<const double> in, const QuartzView& quartz) override {
+    Vec s = s_;
+    const auto r = static_cast<std::int64_t>(ratio_);
+    const auto l = static_cast<std::size_t>(lag_);
+    std::int64_t phase = ((first % r) + r) % r;
+    for (std::size_t i = 0; i < in.size(); ++i, phase = phase + 1 == r ? 0 : phase + 1) {
+      const std::int64_t k = first + static_cast<std::int64_t>(i);
+      double& slot = ring_[static_cast<std::size_t>(k) & mask_];
+      const double y = in[i];
+      if (!std::isfinite(y)) {
+        slot = kNaN;
+        continue;
+      }
+      if (!primed_) {
+        s.setZero();
+        s(0) = y;
+        slot = y;
+        primed_ = true;
+        valid_from_ = k;
+        continue;
+      }
+      Vec sp = f_ * s;
+      const Vec* gain = &k_[static_cast<std::size_t>(phase)];
+      const double* table = smooth_piezo_.data() + static_cast<std::size_t>(phase) * l;
+      if (phase == 0) {
+        const double x1 = quartz.at(k / r);
+        if (std::isfinite(x1)) {
+          const double eq = x1 - sp(0);
+          sp += kq_ * eq;
+          spread(k, smooth_quartz_.data(), eq);
+        } else {
+          gain = &k0_alone_;
+          table = smooth_alone_.data();
+        }
+      }
+      const double e = y - sp(0);
+      s = sp + *gain * e;
+      slot = s(0);
+      spread(k, table, e);
+    }
+    s_ = s;
+  }
+
+  void take(std::int64_t first, std::span<double> out) const override {
+    const auto r = static_cast<std::int64_t>(ratio_);
+    std::int64_t phase = ((first % r) + r) % r;
+    for (std::size_t i = 0; i < out.size(); ++i, phase = phase + 1 == r ? 0 : phase + 1) {
+      const std::int64_t k = first + static_cast<std::int64_t>(i);
+      out[i] = ring_[static_cast<std::size_t>(k) & mask_] *
+               inv_gain_lag_[static_cast<std::size_t>(phase)];
+    }
+  }
+
+  [[nodiscard]] std::int64_t lag() const override { return lag_; }
+  [[nodiscard]] double smoother_gain(int j, std::int64_t i) const override {
+    return smooth_piezo_.at(static_cast<std::size_t>(j) * static_cast<std::size_t>(lag_) +
+                            static_cast<std::size_t>(lag_ - i));
   }
 
   std::size_t run(std::int64_t first, std::span<double> data, const QuartzView& quartz) override {
@@ -129,12 +196,123 @@ class QuartzAided final : public QuartzAidedDenoiser {
   }
 
   void reset() override { primed_ = false; }
+
+ private:
+  /// Adds innovation e of sample k, times its gain per lag (table, reversed: entry t is lag
+  /// L - t), to the estimates of samples k - L .. k - 1 after the last reset.
+  void spread(std::int64_t k, const double* table, double e) {
+    const std::int64_t n = std::min(taps_, k - valid_from_);
+    const double* g = table + (lag_ - n);
+    std::int64_t from = k - n;
+    while (from < k) {
+      const std::size_t slot = static_cast<std::size_t>(from) & mask_;
+      const auto run = static_cast<std::int64_t>(
+          std::min(static_cast<std::size_t>(k - from), ring_.size() - slot));
+      double* dst = ring_.data() + slot;
+      for (std::int64_t t = 0; t < run; ++t) dst[t] += g[t] * e;
+      g += run;
+      from += run;
+    }
+  }
+
+  /// The fixed-lag smoother's gains: an innovation at sample k adds, to the estimate of sample
+  /// m = k - i, c(0) / S times it, c being the covariance of m's current estimation error with
+  /// the current prior error of the state (the off-diagonal block of the augmented-state
+  /// filter). c starts as the prior's row 0 at m and follows c <- c (I - K e0') per update and
+  /// c <- c F' per step. Periodic, so one table per phase (and one for the quartz update, one
+  /// for a phase-0 piezo update without its quartz sample).
+  void design_smoother(const Mat& q, double r2, double r1, std::size_t ring,
+                       const std::vector<double>& g, const std::vector<double>& e_piezo,
+                       double e_quartz) {
+    if (ring <= static_cast<std::size_t>(lag_) || (ring & (ring - 1)) != 0) {
+      bad("the fixed-lag denoiser needs a power-of-two ring longer than the lag");
+    }
+    ring_.assign(ring, kNaN);
+    mask_ = ring - 1;
+    const auto ur = static_cast<std::size_t>(ratio_);
+    const auto l = static_cast<std::size_t>(lag_);
+    std::vector<Mat> prior(ur);
+    Mat pp = prior0_;
+    for (std::size_t j = 0; j < ur; ++j) {
+      prior[j] = pp;
+      if (j == 0) pp -= kq_ * pp.row(0);
+      pp -= k_[j] * pp.row(0);
+      const Mat next = f_ * pp * f_.transpose() + q;
+      pp = 0.5 * (next + next.transpose());
+    }
+    smooth_piezo_.assign(ur * l, 0.0);
+    smooth_quartz_.assign(l, 0.0);
+    smooth_alone_.assign(l, 0.0);
+    using Row = Eigen::Matrix<double, 1, N>;
+    double var_sum = 0.0;
+    for (std::size_t pm = 0; pm < ur; ++pm) {
+      Row c = prior[pm].row(0);
+      var_sum += prior[pm](0, 0);  // each innovation takes c(0)^2 / S off it
+      for (std::size_t i = 0; i <= l; ++i) {
+        const std::size_t pj = (pm + i) % ur;
+        Mat pk = prior[pj];
+        if (pj == 0) {
+          const double sq = pk(0, 0) + r1;
+          if (i > 0) {
+            smooth_alone_[l - i] = c(0) / (pk(0, 0) + r2);
+            smooth_quartz_[l - i] = c(0) / sq;
+          }
+          const Vec kk = pk.col(0) / sq;
+          const double c0 = c(0);
+          var_sum -= c0 * c0 / sq;
+          c -= c0 * kk.transpose();
+          pk -= kk * pk.row(0);
+        }
+        const double sp = pk(0, 0) + r2;
+        if (i > 0) smooth_piezo_[pj * l + (l - i)] = c(0) / sp;
+        const Vec kk = pk.col(0) / sp;
+        const double c0 = c(0);
+        var_sum -= c0 * c0 / sp;
+        c -= c0 * kk.transpose();
+        c = (c * f_.transpose()).eval();
+      }
+    }
+    model_error_var_lag_ = var_sum / static_cast<double>(ur);
+    // The gains decay with the closed loop's time constant: lags whose gains are all below
+    // 1e-12 of the largest change the output by less than that (in units of an innovation), so
+    // they are not applied; the lag (publish delay) stays what was configured.
+    double largest = 0.0;
+    for (double v : smooth_piezo_) largest = std::max(largest, std::abs(v));
+    for (double v : smooth_quartz_) largest = std::max(largest, std::abs(v));
+    taps_ = 0;
+    for (std::size_t t = 0; t < l; ++t) {  // entry t is lag l - t: the first big one sets it
+      bool big = std::abs(smooth_quartz_[t]) > 1e-12 * largest ||
+                 std::abs(smooth_alone_[t]) > 1e-12 * largest;
+      for (std::size_t j = 0; j < ur && !big; ++j) {
+        big = std::abs(smooth_piezo_[j * l + t]) > 1e-12 * largest;
+      }
+      if (big) {
+        taps_ = static_cast<std::int64_t>(l - t);
+        break;
+      }
+    }
+    // The smoothed estimate of a constant seen by both sensors, per phase: the filter's own
+    // plus each later innovation's share (the innovations of a constant are periodic too).
+    for (std::size_t pm = 0; pm < ur; ++pm) {
+      double gs = g[pm];
+      for (std::size_t i = 1; i <= l; ++i) {
+        const std::size_t pj = (pm + i) % ur;
+        gs += smooth_piezo_[pj * l + (l - i)] * e_piezo[pj];
+        if (pj == 0) gs += smooth_quartz_[l - i] * e_quartz;
+      }
+      inv_gain_lag_.push_back(1.0 / gs);
+    }
+  }
+
+ public:
   [[nodiscard]] Eigen::MatrixXd prior_at_phase0() const override { return prior0_; }
   [[nodiscard]] Eigen::VectorXd piezo_gain(int j) const override {
     return k_.at(static_cast<std::size_t>(j));
   }
   [[nodiscard]] Eigen::VectorXd quartz_gain() const override { return kq_; }
-  [[nodiscard]] double model_error_var() const override { return model_error_var_; }
+  [[nodiscard]] double model_error_var() const override {
+    return lag_ > 0 ? model_error_var_lag_ : model_error_var_;
+  }
 
  private:
   Mat f_;
@@ -146,6 +324,15 @@ class QuartzAided final : public QuartzAidedDenoiser {
   double model_error_var_ = 0.0;
   Vec s_ = Vec::Zero();
   bool primed_ = false;
+  // Fixed-lag mode (lag_ > 0): the estimates ring, indexed by k & mask_, and the gain tables
+  // (piezo: ratio rows of lag_ entries; reversed, entry t for lag lag_ - t).
+  std::int64_t lag_ = 0;
+  std::vector<double> ring_;
+  std::size_t mask_ = 0;
+  std::int64_t valid_from_ = 0;  ///< first sample since the last reset
+  std::int64_t taps_ = 0;        ///< lags whose gains matter (<= lag_)
+  double model_error_var_lag_ = 0.0;
+  std::vector<double> smooth_piezo_, smooth_quartz_, smooth_alone_, inv_gain_lag_;
 };
 
 /// The signal model: white noise through an analog Butterworth low-pass of order N at the
@@ -207,7 +394,8 @@ SignalModel joint_signal_model(const DenoiseParams& d, double fs2_hz) {
   return {f, q};
 }
 
-std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1) {
+std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1,
+                                                       std::int64_t lag, std::size_t ring) {
   const DenoiseParams& d = p.denoise;
   (void)make_stage2(d, p.fs2_hz);  // the same parameter checks as the piezo-only design
   if (!(var1 > 0.0)) {
@@ -216,7 +404,8 @@ std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, d
   }
   Eigen::Matrix<double, kOrder, kOrder> f, q;
   butterworth_model<kOrder>(d.signal_bandwidth_hz, d.signal_rms, p.fs2_hz, f, q);
-  return std::make_unique<QuartzAided<kOrder>>(f, q, d.measurement_var, var1, p.ratio);
+  return std::make_unique<QuartzAided<kOrder>>(f, q, d.measurement_var, var1, p.ratio, lag,
+                                              ring);
 }
 
 }  // namespace vibfuse::fusion::detail

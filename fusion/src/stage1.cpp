@@ -40,6 +40,7 @@ class FaithfulDrift final : public Stage1 {
     p_ = Mat::Identity() * p.initial_var;
   }
 
+  void set_observation_var(double r) override { r_ = r; }
   bool update(std::int64_t k1, double dx) override {
     if (!std::isfinite(dx) || (have_last_ && k1 <= last_k1_)) return false;
     const auto steps = have_last_ ? static_cast<double>(k1 - last_k1_) : 0.0;
@@ -132,6 +133,7 @@ class LocalPolyDrift final : public Stage1 {
     p_ = Mat::Identity() * p.initial_var;
   }
 
+  void set_observation_var(double r) override { r_ = r; }
   bool update(std::int64_t k1, double dx) override {
     if (!std::isfinite(dx) || (have_last_ && k1 <= last_k1_)) return false;
     Vec a = a_;

@@ -2,6 +2,7 @@
 // time-varying Kalman filter of the same model, and what the quartz buys.
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -14,6 +15,7 @@
 namespace vibfuse::fusion::detail {
 namespace {
 
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kFs2 = 2000.0;
 constexpr int kRatio = 10;
 
@@ -156,6 +158,89 @@ TEST(QuartzAided, AMissingQuartzSampleFallsBackToThePiezoForThatInstant) {
     se_b += (b[k] - rec.truth[k]) * (b[k] - rec.truth[k]);
   }
   EXPECT_LT(se_a, 0.5 * se_b);  // the quartz helps, and its absence breaks nothing
+}
+
+TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
+  // The reference: the time-varying Kalman filter of the state augmented with the vibration of
+  // the last L samples, [x(k); v(k-1) .. v(k-L)], covariance propagated every sample; its last
+  // entry after the update at k is the estimate of v(k - L) from all data up to k.
+  const ChannelParams p = params();
+  const double var1 = 1e-4, var2 = p.denoise.measurement_var;
+  constexpr std::int64_t kLag = 23;  // not a multiple of the ratio: every phase pairing occurs
+  auto den = make_quartz_aided(p, var1, kLag, 64);
+  ASSERT_EQ(den->lag(), kLag);
+  auto causal = make_quartz_aided(p, var1);
+  const std::size_t n = 20000;
+  const Record rec = record(n, std::sqrt(var1), std::sqrt(var2));
+  std::size_t ring = 1;
+  while (ring < rec.x1_val.size()) ring <<= 1;
+  std::vector<double> val(ring);
+  std::vector<std::int64_t> tag(ring, -1);
+  for (std::size_t i = 0; i < rec.x1_val.size(); ++i) {
+    val[i] = rec.x1_val[i];
+    tag[i] = rec.x1_tag[i];
+  }
+  const QuartzView view{val.data(), tag.data(), ring - 1};
+  std::vector<double> lagged(n, kNaN), filtered = rec.piezo;
+  for (std::size_t i = 0; i < n;) {  // blocks of uneven size, read back as soon as final
+    const std::size_t len = std::min<std::size_t>(n - i, 5 + i % 13);
+    den->push(static_cast<std::int64_t>(i), std::span(rec.piezo).subspan(i, len), view);
+    const auto done = static_cast<std::int64_t>(i + len) - kLag;
+    const std::int64_t from = std::max<std::int64_t>(0, static_cast<std::int64_t>(i) - kLag);
+    if (done > from) {
+      den->take(from, std::span(lagged).subspan(static_cast<std::size_t>(from),
+                                                static_cast<std::size_t>(done - from)));
+    }
+    i += len;
+  }
+  causal->run(0, filtered, view);
+
+  const SignalModel m = joint_signal_model(p.denoise, kFs2);
+  const auto ns = m.f.rows(), na = ns + kLag;
+  Eigen::MatrixXd fa = Eigen::MatrixXd::Zero(na, na), qa = Eigen::MatrixXd::Zero(na, na);
+  fa.topLeftCorner(ns, ns) = m.f;
+  fa(ns, 0) = 1.0;
+  for (std::int64_t i = 1; i < kLag; ++i) fa(ns + i, ns + i - 1) = 1.0;
+  qa.topLeftCorner(ns, ns) = m.q;
+  // Per-phase gain for a constant of the reference, as the denoiser normalises by its own.
+  auto run_reference = [&](auto&& piezo, auto&& quartz, std::vector<double>& est) {
+    Eigen::VectorXd z = Eigen::VectorXd::Unit(na, 0) * piezo(0);
+    Eigen::MatrixXd pa = Eigen::MatrixXd::Zero(na, na);
+    Eigen::MatrixXd pc = m.q;
+    for (int i = 0; i < 64; ++i) pc = m.f * pc * m.f.transpose() + m.q;
+    pa.topLeftCorner(ns, ns) = pc;
+    for (std::int64_t i = 0; i < kLag; ++i) pa(ns + i, ns + i) = 1e6;  // unknown past
+    est.assign(n, kNaN);
+    for (std::size_t k = 1; k < n; ++k) {
+      z = fa * z;
+      pa = fa * pa * fa.transpose() + qa;
+      auto update = [&](double y, double r) {
+        const Eigen::VectorXd g = pa.col(0) / (pa(0, 0) + r);
+        z += g * (y - z(0));
+        pa -= g * pa.row(0);
+        pa = 0.5 * (pa + pa.transpose()).eval();
+      };
+      if (k % kRatio == 0) update(quartz(k / kRatio), var1);
+      update(piezo(k), var2);
+      if (k >= static_cast<std::size_t>(kLag)) est[k - kLag] = z(na - 1);
+    }
+  };
+  std::vector<double> ref, ones;
+  run_reference([&](std::size_t k) { return rec.piezo[k]; },
+                [&](std::size_t k1) { return rec.x1_val[k1]; }, ref);
+  run_reference([](std::size_t) { return 1.0; }, [](std::size_t) { return 1.0; }, ones);
+  double max_diff = 0.0, se_lag = 0.0, se_causal = 0.0;
+  for (std::size_t k = n / 2; k + kLag < n; ++k) {
+    const double inv_gain = 1.0 / ones[n - kLag - 1 - ((n - kLag - 1 - k) % kRatio)];
+    max_diff = std::max(max_diff, std::abs(lagged[k] - ref[k] * inv_gain));
+    se_lag += (lagged[k] - rec.truth[k]) * (lagged[k] - rec.truth[k]);
+    se_causal += (filtered[k] - rec.truth[k]) * (filtered[k] - rec.truth[k]);
+  }
+  std::printf("max |fixed-lag - augmented reference| %.3e; RMSE lag %.5f, causal %.5f\n", max_diff,
+              std::sqrt(se_lag / (n / 2)), std::sqrt(se_causal / (n / 2)));
+  EXPECT_LT(max_diff, 1e-9);
+  // A lag of 23 samples at 2 kHz is a fraction of the 20 Hz band's period, yet it helps.
+  EXPECT_LT(se_lag, 0.9 * se_causal);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <complex>
 #include <limits>
 #include <numbers>
+#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -240,6 +241,64 @@ TEST(JointFusion, WithoutQuartzThePiezoPassesDelayedAndFinite) {
     ASSERT_EQ(out2[i], idx < 512 ? x2[idx] : x2[idx - 512]) << i;
   }
   EXPECT_EQ(c.stats().low_updates, 0u);
+}
+
+TEST(JointFusion, AutoNoiseAdoptsTheEstimatesAndFollowsAStepOfThePiezoNoise) {
+  // `mine`'s sensors, configured 2x off; the piezo's noise doubles at 60 s. With noise: auto the
+  // filter runs with the estimates of each 10 s window once they move by more than 10 %.
+  auto p = mine_params(0.02);
+  p.noise = fusion::NoiseSource::automatic;
+  p.noise_window_s = 10.0;
+  p.denoise.measurement_var *= 4.0;
+  p.drift.observation_var *= 4.0;
+  fusion::Channel c(p);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  const std::size_t r = 128, per_s = 200;
+  std::vector<double> x2(r), out(r);
+  double sigma2 = 0.03;
+  const double sigma1 = 0.003;
+  std::vector<double> in_use_piezo, in_use_quartz;  // at the end of each 10 s
+  for (std::size_t b = 0; b < 120 * per_s; ++b) {
+    if (b == 60 * per_s) sigma2 = 0.06;
+    const auto k1 = static_cast<std::int64_t>(b);
+    for (std::size_t i = 0; i < r; ++i) {
+      x2[i] = 0.3 + 1e-7 * static_cast<double>(b * r + i) + sigma2 * unit(rng);
+    }
+    c.update_low(k1, sigma1 * unit(rng), x2[0]);
+    c.process(k1 * 128, x2, out);
+    if ((b + 1) % (10 * per_s) == 0) {
+      in_use_piezo.push_back(std::sqrt(c.stats().piezo_var_in_use));
+      in_use_quartz.push_back(std::sqrt(c.stats().quartz_var_in_use));
+      std::printf("t %3zu s: sigma2 in use %.5f, sigma1 in use %.5f\n", (b + 1) / per_s,
+                  in_use_piezo.back(), in_use_quartz.back());
+    }
+  }
+  // Before the step (20..60 s) and after it has been seen (80..120 s): within 10 % of the truth.
+  for (std::size_t w = 1; w < 6; ++w) {
+    EXPECT_NEAR(in_use_piezo[w] / 0.03, 1.0, 0.1) << w;
+    EXPECT_NEAR(in_use_quartz[w] / sigma1, 1.0, 0.1) << w;
+  }
+  for (std::size_t w = 7; w < 12; ++w) {
+    EXPECT_NEAR(in_use_piezo[w] / 0.06, 1.0, 0.1) << w;
+    EXPECT_NEAR(in_use_quartz[w] / sigma1, 1.0, 0.1) << w;
+  }
+  // Adopted once at the first window, once after the step; not at every window (tolerance).
+  EXPECT_GE(c.stats().noise_adoptions, 2u);
+  EXPECT_LE(c.stats().noise_adoptions, 4u);
+  // With the configured levels (NoiseSource::configured) the filter keeps them.
+  auto pc = p;
+  pc.noise = fusion::NoiseSource::configured;
+  fusion::Channel cc(pc);
+  for (std::size_t b = 0; b < 20 * per_s; ++b) {
+    const auto k1 = static_cast<std::int64_t>(b);
+    for (std::size_t i = 0; i < r; ++i) x2[i] = 0.3 + 0.03 * unit(rng);
+    cc.update_low(k1, sigma1 * unit(rng), x2[0]);
+    cc.process(k1 * 128, x2, out);
+  }
+  EXPECT_EQ(cc.stats().noise_adoptions, 0u);
+  EXPECT_DOUBLE_EQ(cc.stats().piezo_var_in_use, pc.denoise.measurement_var);
+  EXPECT_NEAR(cc.stats().noise_density_piezo / (0.03 * std::sqrt(2.0 / 25600.0)), 1.0, 0.1);
 }
 
 }  // namespace

@@ -15,6 +15,12 @@
 namespace vibfuse::fusion {
 
 /// The structure of the estimator (docs/fusion.md, "Joint fusion").
+/// Where the joint method's sensor noise levels come from (ChannelParams::noise).
+enum class NoiseSource {
+  configured,  ///< drift.observation_var and denoise.measurement_var
+  automatic,   ///< the innovation-based estimates of each noise window, once they move > 10 %
+};
+
 enum class FusionMethod {
   /// Production: one estimator over both streams. The local-polynomial drift model and the
   /// piezo's low-band noise are estimated together from the quartz-piezo difference; with a lag
@@ -118,6 +124,11 @@ struct ChannelParams {
   /// innovations (ChannelStats::noise_density_*), s; 0 = off. A rising floor is a failing
   /// sensor or cable.
   double noise_window_s = 60.0;
+  /// joint: where the filter's sensor noise levels come from: the config (drift.observation_var,
+  /// denoise.measurement_var; the default) or, with `automatic`, the estimates of each window:
+  /// adopted when either sensor's estimated density moved by more than 10 % from the one in use
+  /// (docs/fusion.md, "Noise levels estimated from the data"). Needs noise_window_s > 0.
+  NoiseSource noise = NoiseSource::configured;
   DriftParams drift;
   DenoiseParams denoise;
 };
@@ -139,6 +150,11 @@ struct ChannelStats {
   /// ChannelParams::noise_window_s, unit/sqrt(Hz) (one-sided); NaN until the first window.
   double noise_density_piezo = std::numeric_limits<double>::quiet_NaN();
   double noise_density_quartz = std::numeric_limits<double>::quiet_NaN();
+  /// joint: the sensor noise variances the filter runs with (configured, or adopted with
+  /// NoiseSource::automatic), unit^2, and how many times estimates were adopted.
+  double piezo_var_in_use = 0.0;
+  double quartz_var_in_use = 0.0;
+  std::uint64_t noise_adoptions = 0;
 };
 
 class Stage1;

@@ -3,8 +3,9 @@
 // signal"): a model of the vibration as white noise through an 8th-order Butterworth low-pass at
 // the configured band, measured by the drift-corrected piezo every sample and by the quartz
 // every r-th sample, with periodic steady-state gains (period r) computed once by iterating the
-// Riccati recursion over one period until it repeats. Public for tests and benchmarks, like
-// stages.hpp; the daemon uses Channel only.
+// Riccati recursion over one period until it repeats, and with a lag L > 0 a fixed-lag smoother
+// of the same model (its steady-state gains per phase and lag, computed at construction).
+// Public for tests and benchmarks, like stages.hpp; the daemon uses Channel only.
 
 #include <cstdint>
 #include <memory>
@@ -33,7 +34,18 @@ class QuartzAidedDenoiser {
   /// Filters data (indices first ..) in place; a non-finite sample stays NaN and leaves the
   /// state untouched. Returns the number of non-finite samples.
   virtual std::size_t run(std::int64_t first, std::span<double> data, const QuartzView& q) = 0;
-  /// Forgets the history (after a gap).
+  /// Fixed-lag mode (lag() > 0): ingests drift-corrected samples of indices first .. (a
+  /// non-finite one comes out NaN and leaves the state untouched) and adds each innovation's
+  /// share to the estimates of the L samples before it, kept in the denoiser's ring.
+  virtual void push(std::int64_t first, std::span<const double> in, const QuartzView& q) = 0;
+  /// Fixed-lag mode: the current estimates of samples first .. (final once L newer samples were
+  /// pushed; the caller reads a sample at most ring() - L samples after it was pushed).
+  virtual void take(std::int64_t first, std::span<double> out) const = 0;
+  [[nodiscard]] virtual std::int64_t lag() const = 0;
+  /// Smoother gain of sample k - i for the piezo innovation of sample k at phase j, i = 1..L
+  /// (diagnostics and tests).
+  [[nodiscard]] virtual double smoother_gain(int j, std::int64_t i) const = 0;
+  /// Forgets the history (after a gap); estimates already in the ring stay readable.
   virtual void reset() = 0;
   /// The periodic steady-state prior covariance at phase 0 (diagnostics; allocates).
   [[nodiscard]] virtual Eigen::MatrixXd prior_at_phase0() const = 0;
@@ -41,8 +53,8 @@ class QuartzAidedDenoiser {
   [[nodiscard]] virtual Eigen::VectorXd piezo_gain(int j) const = 0;
   [[nodiscard]] virtual Eigen::VectorXd quartz_gain() const = 0;
   /// The mean over one period of the posterior error variance of the output, unit^2: the
-  /// causal estimator's own error if the signal were exactly its model (a causal bound for
-  /// that model, reported by `vibfuse-bench paper` as bound_causal_model).
+  /// estimator's own error if the signal were exactly its model (a bound for that model at its
+  /// lag, reported by `vibfuse-bench paper` as bound_causal_model and bound_lag_model).
   [[nodiscard]] virtual double model_error_var() const = 0;
 };
 
@@ -55,8 +67,11 @@ struct SignalModel {
 [[nodiscard]] SignalModel joint_signal_model(const DenoiseParams& p, double fs2_hz);
 
 /// Builds it for p.denoise (steady_state, a band > 0; signal_rms sets the model's RMS,
-/// measurement_var the piezo's noise) and quartz noise variance var1; throws
-/// std::invalid_argument as make_stage2 does.
-std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1);
+/// measurement_var the piezo's noise) and quartz noise variance var1, with a fixed lag of `lag`
+/// samples (0: causal, run() only) and, for lag > 0, a ring of `ring` samples (a power of two
+/// > lag); throws std::invalid_argument as make_stage2 does.
+std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1,
+                                                       std::int64_t lag = 0,
+                                                       std::size_t ring = 0);
 
 }  // namespace vibfuse::fusion::detail

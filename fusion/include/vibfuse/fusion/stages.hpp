@@ -37,6 +37,9 @@ class Stage1 {
   [[nodiscard]] virtual double last_innovation_var() const {
     return std::numeric_limits<double>::quiet_NaN();
   }
+  /// Replaces the observation noise variance R, unit^2, from the next update on (designs
+  /// without one ignore it). Allocation-free.
+  virtual void set_observation_var(double /*r*/) {}
   /// State covariance (diagnostics; allocates; empty for stages without one).
   [[nodiscard]] virtual Eigen::MatrixXd covariance() const { return {}; }
   /// State vector (diagnostics; allocates). faithful: [c_q .. c_1]; local_poly: [a_0 .. a_q]
