@@ -335,20 +335,25 @@ class QuartzAided final : public QuartzAidedDenoiser {
   std::vector<double> smooth_piezo_, smooth_quartz_, smooth_alone_, inv_gain_lag_;
 };
 
-/// The signal model: white noise through an analog Butterworth low-pass of order N at the
-/// band edge (a flat band with a smooth edge, which the LP line model of stage 2 is not),
-/// in phase-variable states x_k = s^(k) / wc^k, discretised exactly at fs2 (Van Loan), its
-/// intensity scaled so the stationary RMS is signal_rms.
+/// The signal model: white noise through an analog Chebyshev type-I low-pass of order N and
+/// ripple `ripple_db` with its passband edge at the band edge (a band with a sharp edge, which
+/// the LP line model of stage 2 is not; 0 dB ripple is the Butterworth), in phase-variable
+/// states x_k = s^(k) / wc^k, discretised exactly at fs2 (Van Loan), its intensity scaled so
+/// the stationary RMS is signal_rms.
 template <int N>
-void butterworth_model(double band_hz, double rms, double fs2, Eigen::Matrix<double, N, N>& f,
-                       Eigen::Matrix<double, N, N>& q) {
+void band_model(double band_hz, double rms, double fs2, double ripple_db,
+                Eigen::Matrix<double, N, N>& f, Eigen::Matrix<double, N, N>& q) {
   using Mat = Eigen::Matrix<double, N, N>;
-  // Denominator of the normalised Butterworth: prod (s - p_k), p_k on the left unit circle.
+  // Denominator: prod (s - p_k). Butterworth poles on the left unit circle; Chebyshev poles
+  // are theirs with the real part scaled by sinh(mu) and the imaginary part by cosh(mu),
+  // mu = asinh(1 / eps) / N, eps^2 = 10^(ripple / 10) - 1.
+  const double eps = std::sqrt(std::pow(10.0, ripple_db / 10.0) - 1.0);
+  const double mu = ripple_db > 0.0 ? std::asinh(1.0 / eps) / N : 0.0;
   std::array<std::complex<double>, N + 1> poly{};
   poly[0] = 1.0;
   for (int k = 0; k < N; ++k) {
-    const std::complex<double> pk =
-        std::polar(1.0, std::numbers::pi * (2.0 * k + N + 1) / (2.0 * N));
+    std::complex<double> pk = std::polar(1.0, std::numbers::pi * (2.0 * k + N + 1) / (2.0 * N));
+    if (ripple_db > 0.0) pk = {std::sinh(mu) * pk.real(), std::cosh(mu) * pk.imag()};
     for (int i = k + 1; i >= 1; --i) poly[i] = poly[i] - pk * poly[i - 1];  // times (s - pk)
   }
   const double wc = 2.0 * std::numbers::pi * band_hz;
@@ -383,14 +388,19 @@ double QuartzView::at(std::int64_t k1) const {
 }
 
 namespace {
-// Order 8: on paper-sec4 orders 4 / 6 / 8 gave RMSE 0.0139 / 0.0119 / 0.0112 at 10 Hz (the closer
-// the model is to the flat band, the better); 8 states keep a sample under 100 flops.
+// Order 8: on paper-sec4 Butterworth orders 4 / 6 / 8 / 10 / 12 gave RMSE 0.0139 / 0.0119 / 0.0112
+// / 0.0111 / 0.0109 at 10 Hz (the closer the model is to the flat band, the better); 8 states
+// keep a sample under 100 flops. A Chebyshev edge is sharper at the same order: ripple 0 / 0.1 /
+// 0.5 / 1 / 2 dB gave 0.0114 / 0.0109 / 0.0108 / 0.0108 / 0.0109 causal and 0.0414 / 0.0398 /
+// 0.0392 / 0.0391 / 0.0391 in the 100 Hz band (lagged 0.0136 / 0.0116 / 0.0110 / 0.0108 /
+// 0.0105), with the in-band gain of a 1 kHz band at 25.6 kHz no worse (docs/fusion.md).
 constexpr int kOrder = 8;
+constexpr double kRippleDb = 1.0;
 }  // namespace
 
 SignalModel joint_signal_model(const DenoiseParams& d, double fs2_hz) {
   Eigen::Matrix<double, kOrder, kOrder> f, q;
-  butterworth_model<kOrder>(d.signal_bandwidth_hz, d.signal_rms, fs2_hz, f, q);
+  band_model<kOrder>(d.signal_bandwidth_hz, d.signal_rms, fs2_hz, kRippleDb, f, q);
   return {f, q};
 }
 
@@ -403,7 +413,7 @@ std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, d
         "exceed denoise.measurement_var (sigma1^2 = their difference)");
   }
   Eigen::Matrix<double, kOrder, kOrder> f, q;
-  butterworth_model<kOrder>(d.signal_bandwidth_hz, d.signal_rms, p.fs2_hz, f, q);
+  band_model<kOrder>(d.signal_bandwidth_hz, d.signal_rms, p.fs2_hz, kRippleDb, f, q);
   return std::make_unique<QuartzAided<kOrder>>(f, q, d.measurement_var, var1, p.ratio, lag,
                                               ring);
 }

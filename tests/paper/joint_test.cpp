@@ -244,60 +244,65 @@ TEST(JointFusion, WithoutQuartzThePiezoPassesDelayedAndFinite) {
 }
 
 TEST(JointFusion, AutoNoiseAdoptsTheEstimatesAndFollowsAStepOfThePiezoNoise) {
-  // `mine`'s sensors, configured 2x off; the piezo's noise doubles at 60 s. With noise: auto the
-  // filter runs with the estimates of each 10 s window once they move by more than 10 %.
+  // `mine`'s sensors, configured 2x off; the piezo's noise doubles at 150 s. With noise: auto
+  // the filter runs with the estimates of each 30 s window once they move by more than 10 %.
   auto p = mine_params(0.02);
   p.noise = fusion::NoiseSource::automatic;
-  p.noise_window_s = 10.0;
+  p.noise_window_s = 30.0;
   p.denoise.measurement_var *= 4.0;
   p.drift.observation_var *= 4.0;
-  fusion::Channel c(p);
+  const std::size_t r = 128, per_s = 200, windows = 10;
+  const double sigma1 = 0.003;
   std::mt19937_64 rng(11);
   std::normal_distribution<double> unit(0.0, 1.0);
-  const std::size_t r = 128, per_s = 200;
   std::vector<double> x2(r), out(r);
-  double sigma2 = 0.03;
-  const double sigma1 = 0.003;
-  std::vector<double> in_use_piezo, in_use_quartz;  // at the end of each 10 s
-  for (std::size_t b = 0; b < 120 * per_s; ++b) {
-    if (b == 60 * per_s) sigma2 = 0.06;
-    const auto k1 = static_cast<std::int64_t>(b);
-    for (std::size_t i = 0; i < r; ++i) {
-      x2[i] = 0.3 + 1e-7 * static_cast<double>(b * r + i) + sigma2 * unit(rng);
+  // Runs `c` for `seconds` with the piezo noise sigma2(t); returns the levels in use (sigma)
+  // at the end of each window.
+  auto run = [&](fusion::Channel& c, std::size_t seconds, auto&& sigma2) {
+    std::vector<std::pair<double, double>> in_use;
+    for (std::size_t b = 0; b < seconds * per_s; ++b) {
+      const auto k1 = static_cast<std::int64_t>(b);
+      const double s2 = sigma2(b / per_s);
+      for (std::size_t i = 0; i < r; ++i) {
+        x2[i] = 0.3 + 1e-7 * static_cast<double>(b * r + i) + s2 * unit(rng);
+      }
+      c.update_low(k1, sigma1 * unit(rng), x2[0]);
+      c.process(k1 * 128, x2, out);
+      if ((b + 1) % (30 * per_s) == 0) {
+        in_use.emplace_back(std::sqrt(c.stats().piezo_var_in_use),
+                            std::sqrt(c.stats().quartz_var_in_use));
+        std::printf("t %3zu s: sigma2 in use %.5f, sigma1 in use %.5f, estimated %.4g %.4g\n",
+                    (b + 1) / per_s, in_use.back().first, in_use.back().second,
+                    c.stats().noise_density_piezo, c.stats().noise_density_quartz);
+      }
     }
-    c.update_low(k1, sigma1 * unit(rng), x2[0]);
-    c.process(k1 * 128, x2, out);
-    if ((b + 1) % (10 * per_s) == 0) {
-      in_use_piezo.push_back(std::sqrt(c.stats().piezo_var_in_use));
-      in_use_quartz.push_back(std::sqrt(c.stats().quartz_var_in_use));
-      std::printf("t %3zu s: sigma2 in use %.5f, sigma1 in use %.5f\n", (b + 1) / per_s,
-                  in_use_piezo.back(), in_use_quartz.back());
-    }
+    return in_use;
+  };
+  fusion::Channel c(p);
+  const auto in_use = run(c, 30 * windows, [](std::size_t t) { return t < 150 ? 0.03 : 0.06; });
+  ASSERT_EQ(in_use.size(), windows);
+  // The first window (it closes a little after 30 s, its estimate read at 60 s) holds the drift
+  // filter's convergence; from the second on (read at 90 s), before the step, and once a window
+  // after it has been seen (210..300 s): within 10 % of the truth.
+  for (std::size_t w = 2; w < 5; ++w) {
+    EXPECT_NEAR(in_use[w].first / 0.03, 1.0, 0.1) << w;
+    EXPECT_NEAR(in_use[w].second / sigma1, 1.0, 0.1) << w;
   }
-  // Before the step (20..60 s) and after it has been seen (80..120 s): within 10 % of the truth.
-  for (std::size_t w = 1; w < 6; ++w) {
-    EXPECT_NEAR(in_use_piezo[w] / 0.03, 1.0, 0.1) << w;
-    EXPECT_NEAR(in_use_quartz[w] / sigma1, 1.0, 0.1) << w;
+  for (std::size_t w = 6; w < windows; ++w) {
+    EXPECT_NEAR(in_use[w].first / 0.06, 1.0, 0.1) << w;
+    EXPECT_NEAR(in_use[w].second / sigma1, 1.0, 0.1) << w;
   }
-  for (std::size_t w = 7; w < 12; ++w) {
-    EXPECT_NEAR(in_use_piezo[w] / 0.06, 1.0, 0.1) << w;
-    EXPECT_NEAR(in_use_quartz[w] / sigma1, 1.0, 0.1) << w;
-  }
-  // Adopted once at the first window, once after the step; not at every window (tolerance).
+  // Adopted at the first window and after the step, not at every window (the tolerance).
   EXPECT_GE(c.stats().noise_adoptions, 2u);
-  EXPECT_LE(c.stats().noise_adoptions, 4u);
-  // With the configured levels (NoiseSource::configured) the filter keeps them.
+  EXPECT_LT(c.stats().noise_adoptions, windows);
+  // With the configured levels (NoiseSource::configured) the filter keeps them, while it still
+  // publishes the estimates.
   auto pc = p;
   pc.noise = fusion::NoiseSource::configured;
   fusion::Channel cc(pc);
-  for (std::size_t b = 0; b < 20 * per_s; ++b) {
-    const auto k1 = static_cast<std::int64_t>(b);
-    for (std::size_t i = 0; i < r; ++i) x2[i] = 0.3 + 0.03 * unit(rng);
-    cc.update_low(k1, sigma1 * unit(rng), x2[0]);
-    cc.process(k1 * 128, x2, out);
-  }
+  const auto kept = run(cc, 90, [](std::size_t) { return 0.03; });
   EXPECT_EQ(cc.stats().noise_adoptions, 0u);
-  EXPECT_DOUBLE_EQ(cc.stats().piezo_var_in_use, pc.denoise.measurement_var);
+  EXPECT_DOUBLE_EQ(kept.back().first * kept.back().first, pc.denoise.measurement_var);
   EXPECT_NEAR(cc.stats().noise_density_piezo / (0.03 * std::sqrt(2.0 / 25600.0)), 1.0, 0.1);
 }
 

@@ -1,7 +1,7 @@
 #pragma once
 // The joint method's band-limited denoiser (docs/fusion.md, "Joint fusion: a band-limited
-// signal"): a model of the vibration as white noise through an 8th-order Butterworth low-pass at
-// the configured band, measured by the drift-corrected piezo every sample and by the quartz
+// signal"): a model of the vibration as white noise through an 8th-order Chebyshev type-I
+// low-pass (1 dB ripple) with its passband edge at the configured band, measured by the drift-corrected piezo every sample and by the quartz
 // every r-th sample, with periodic steady-state gains (period r) computed once by iterating the
 // Riccati recursion over one period until it repeats, and with a lag L > 0 a fixed-lag smoother
 // of the same model (its steady-state gains per phase and lag, computed at construction).
@@ -59,7 +59,8 @@ class QuartzAidedDenoiser {
 };
 
 /// The signal model it runs on: x(k+1) = F x(k) + w, w ~ N(0, Q), the vibration is x(0):
-/// white noise through an 8th-order analog Butterworth low-pass at p.signal_bandwidth_hz in
+/// white noise through an 8th-order analog Chebyshev type-I low-pass (1 dB ripple) with its
+/// passband edge at p.signal_bandwidth_hz, in
 /// phase-variable states, discretised exactly at fs2_hz, scaled to RMS p.signal_rms.
 struct SignalModel {
   Eigen::MatrixXd f, q;
