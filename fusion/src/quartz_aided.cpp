@@ -1,4 +1,8 @@
-// The quartz-aided band-limited denoiser of the joint method (quartz_aided.hpp).
+// The quartz-aided band-limited denoiser of the joint method (quartz_aided.hpp). Over 400 lines
+// because the causal filter, its fixed-lag smoother (the gain tables and their two run-time
+// forms: a direct multiply-add per lag for lags shorter than a quartz period, the block form
+// otherwise) and the signal model are one design computed together from the same periodic
+// Riccati solution; splitting them would expose its intermediate matrices across files.
 
 #include "vibfuse/fusion/quartz_aided.hpp"
 
@@ -112,6 +116,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
       const double y = in[i];
       if (!std::isfinite(y)) {
         slot = kNaN;
+        if (blocks_ && primed_) block_step(k, static_cast<std::size_t>(phase), 0.0, 0.0, false);
         continue;
       }
       if (!primed_) {
@@ -120,26 +125,39 @@ class QuartzAided final : public QuartzAidedDenoiser {
         slot = y;
         primed_ = true;
         valid_from_ = k;
+        if (blocks_) {
+          const auto rr = static_cast<std::int64_t>(ratio_);
+          block_ = k >= 0 ? k / rr : -((-k + rr - 1) / rr);
+          acc_.setZero();
+          block_step(k, static_cast<std::size_t>(phase), 0.0, 0.0, false);
+        }
         continue;
       }
       Vec sp = f_ * s;
       const Vec* gain = &k_[static_cast<std::size_t>(phase)];
       const double* table = smooth_piezo_.data() + static_cast<std::size_t>(phase) * l;
+      double eq = 0.0;
+      bool alone = false;
       if (phase == 0) {
         const double x1 = quartz.at(k / r);
         if (std::isfinite(x1)) {
-          const double eq = x1 - sp(0);
+          eq = x1 - sp(0);
           sp += kq_ * eq;
-          spread(k, smooth_quartz_.data(), eq);
+          if (!blocks_) spread(k, smooth_quartz_.data(), eq);
         } else {
           gain = &k0_alone_;
           table = smooth_alone_.data();
+          alone = true;
         }
       }
       const double e = y - sp(0);
       s = sp + *gain * e;
       slot = s(0);
-      spread(k, table, e);
+      if (blocks_) {
+        block_step(k, static_cast<std::size_t>(phase), e, eq, alone);
+      } else {
+        spread(k, table, e);
+      }
     }
     s_ = s;
   }
@@ -245,34 +263,52 @@ class QuartzAided final : public QuartzAidedDenoiser {
     smooth_alone_.assign(l, 0.0);
     using Row = Eigen::Matrix<double, 1, N>;
     double var_sum = 0.0;
+    // Block form (lag >= ratio): per phase, row 0 of the posterior (R) and D Phi^t, the
+    // covariance row after the end of the sample's quartz period and t more periods.
+    blocks_ = lag_ >= ratio_;
+    const std::size_t nk = (l + ur - 1) / ur + 2;  // periods an output's window can span
+    const std::size_t last = blocks_ ? std::max(l, ur - 1 + (nk - 1) * ur) : l;
+    if (blocks_) {
+      post_row_.assign(ur, Vec::Zero());
+      end_rows_.assign(ur * nk, Vec::Zero());
+      beta_.assign(nk + 1, Vec::Zero());
+      innov_.assign(ring, 0.0);
+      n_k_ = nk;
+    }
     for (std::size_t pm = 0; pm < ur; ++pm) {
       Row c = prior[pm].row(0);
       var_sum += prior[pm](0, 0);  // each innovation takes c(0)^2 / S off it
-      for (std::size_t i = 0; i <= l; ++i) {
+      for (std::size_t i = 0; i <= last; ++i) {
+        const bool in_lag = i <= l;
         const std::size_t pj = (pm + i) % ur;
         Mat pk = prior[pj];
         if (pj == 0) {
           const double sq = pk(0, 0) + r1;
-          if (i > 0) {
+          if (i > 0 && in_lag) {
             smooth_alone_[l - i] = c(0) / (pk(0, 0) + r2);
             smooth_quartz_[l - i] = c(0) / sq;
           }
           const Vec kk = pk.col(0) / sq;
           const double c0 = c(0);
-          var_sum -= c0 * c0 / sq;
+          if (in_lag) var_sum -= c0 * c0 / sq;
           c -= c0 * kk.transpose();
           pk -= kk * pk.row(0);
         }
         const double sp = pk(0, 0) + r2;
-        if (i > 0) smooth_piezo_[pj * l + (l - i)] = c(0) / sp;
+        if (i > 0 && in_lag) smooth_piezo_[pj * l + (l - i)] = c(0) / sp;
         const Vec kk = pk.col(0) / sp;
         const double c0 = c(0);
-        var_sum -= c0 * c0 / sp;
+        if (in_lag) var_sum -= c0 * c0 / sp;
         c -= c0 * kk.transpose();
+        if (blocks_) {
+          if (i == 0) post_row_[pm] = c.transpose();
+          if ((i + pm + 1) % ur == 0) end_rows_[pm * nk + (i + pm + 1) / ur - 1] = c.transpose();
+        }
         c = (c * f_.transpose()).eval();
       }
     }
     model_error_var_lag_ = var_sum / static_cast<double>(ur);
+    if (blocks_) design_blocks(prior, r1, r2);
     // The gains decay with the closed loop's time constant: lags whose gains are all below
     // 1e-12 of the largest change the output by less than that (in units of an innovation), so
     // they are not applied; the lag (publish delay) stays what was configured.
@@ -304,6 +340,80 @@ class QuartzAided final : public QuartzAidedDenoiser {
     }
   }
 
+  /// The block form's propagation: per phase the transition of the error-covariance row over one
+  /// sample, T = F' (I - e0 Kq')(I - e0 K'), as a left factor on the adjoint vector; the
+  /// innovation directions a (piezo; at phase 0 after the quartz, or alone) and bq (quartz);
+  /// and their prefix products from the period's start, P a (for the forward accumulator).
+  void design_blocks(const std::vector<Mat>& prior, double r1, double r2) {
+    const auto ur = static_cast<std::size_t>(ratio_);
+    const Mat ft = f_.transpose();
+    const Vec e0 = Vec::Unit(0);
+    trans_.assign(ur, Mat::Identity());
+    dir_.assign(ur, Vec::Zero());
+    prefix_dir_.assign(ur, Vec::Zero());
+    Mat prefix = Mat::Identity();
+    for (std::size_t j = 0; j < ur; ++j) {
+      Mat m = Mat::Identity();
+      double sp = prior[j](0, 0) + r2;
+      if (j == 0) {
+        m = Mat::Identity() - e0 * kq_.transpose();
+        sp = prior[j](0, 0) - kq_(0) * prior[j](0, 0) + r2;
+        dir_q_ = ft * e0 / (prior[j](0, 0) + r1);
+        dir_alone_ = ft * e0 / (prior[j](0, 0) + r2);
+      }
+      dir_[j] = ft * m * e0 / sp;
+      trans_[j] = ft * m * (Mat::Identity() - e0 * k_[j].transpose());
+      prefix_dir_[j] = prefix * dir_[j];
+      prefix = prefix * trans_[j];
+    }
+  }
+
+  /// Block form, per sample k after the filter step (innovations ep, eq; `alone`: phase 0
+  /// without its quartz sample): closes the previous quartz period when k starts a new one,
+  /// accumulates, and completes the estimate of sample k - L.
+  void block_step(std::int64_t k, std::size_t phase, double ep, double eq, bool alone) {
+    const auto r = static_cast<std::int64_t>(ratio_);
+    const std::int64_t blk = k >= 0 ? k / r : -((-k + r - 1) / r);
+    if (blk != block_) {
+      close_block();
+      block_ = blk;
+      acc_.setZero();
+    }
+    innov_[static_cast<std::size_t>(k) & mask_] = ep;
+    if (phase == 0) {
+      acc_ += ep * (alone ? dir_alone_ : prefix_dir_[0]) + eq * dir_q_;
+    } else {
+      acc_ += ep * prefix_dir_[phase];
+    }
+    const std::int64_t m = k - lag_;
+    if (m < valid_from_) return;
+    const std::int64_t bm = m >= 0 ? m / r : -((-m + r - 1) / r);
+    const auto pm = static_cast<std::size_t>(m - bm * r);
+    const auto kappa = static_cast<std::size_t>(blk - bm);
+    const Vec* rows = end_rows_.data() + pm * n_k_;
+    double corr = rows[kappa - 1].dot(acc_);
+    for (std::size_t t = 0; t + 1 < kappa; ++t) {
+      corr += rows[t].dot(
+          beta_[static_cast<std::size_t>(bm + 1 + static_cast<std::int64_t>(t)) % beta_.size()]);
+    }
+    ring_[static_cast<std::size_t>(m) & mask_] += corr;
+  }
+
+  /// Ends quartz period block_: keeps its sum (acc_) and adds to each of its samples (after the
+  /// last reset) the share of the innovations after it within the period (a backward recursion).
+  void close_block() {
+    const auto r = static_cast<std::int64_t>(ratio_);
+    beta_[static_cast<std::size_t>(block_) % beta_.size()] = acc_;
+    Vec lambda = Vec::Zero();
+    const std::int64_t first = block_ * r;
+    for (std::int64_t m = first + r - 2; m >= std::max(first, valid_from_); --m) {
+      const auto pj = static_cast<std::size_t>(m + 1 - first);
+      lambda = dir_[pj] * innov_[static_cast<std::size_t>(m + 1) & mask_] + trans_[pj] * lambda;
+      ring_[static_cast<std::size_t>(m) & mask_] +=
+          post_row_[static_cast<std::size_t>(m - first)].dot(lambda);
+    }
+  }
+
  public:
   [[nodiscard]] Eigen::MatrixXd prior_at_phase0() const override { return prior0_; }
   [[nodiscard]] Eigen::VectorXd piezo_gain(int j) const override {
@@ -332,6 +442,15 @@ class QuartzAided final : public QuartzAidedDenoiser {
   std::int64_t valid_from_ = 0;  ///< first sample since the last reset
   std::int64_t taps_ = 0;        ///< lags whose gains matter (<= lag_)
   double model_error_var_lag_ = 0.0;
+  // The block form (lag >= ratio; docs/fusion.md "Fixed lag"): per-phase rows and propagation,
+  // the running quartz period's accumulator, the sums of the last periods, the innovations.
+  bool blocks_ = false;
+  std::size_t n_k_ = 0;
+  std::vector<Vec> post_row_, end_rows_, beta_, dir_, prefix_dir_;
+  std::vector<Mat> trans_;
+  Vec dir_q_ = Vec::Zero(), dir_alone_ = Vec::Zero(), acc_ = Vec::Zero();
+  std::vector<double> innov_;
+  std::int64_t block_ = 0;
   std::vector<double> smooth_piezo_, smooth_quartz_, smooth_alone_, inv_gain_lag_;
 };
 
@@ -414,8 +533,7 @@ std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, d
   }
   Eigen::Matrix<double, kOrder, kOrder> f, q;
   band_model<kOrder>(d.signal_bandwidth_hz, d.signal_rms, p.fs2_hz, kRippleDb, f, q);
-  return std::make_unique<QuartzAided<kOrder>>(f, q, d.measurement_var, var1, p.ratio, lag,
-                                              ring);
+  return std::make_unique<QuartzAided<kOrder>>(f, q, d.measurement_var, var1, p.ratio, lag, ring);
 }
 
 }  // namespace vibfuse::fusion::detail

@@ -1,11 +1,12 @@
 #pragma once
 // The joint method's band-limited denoiser (docs/fusion.md, "Joint fusion: a band-limited
 // signal"): a model of the vibration as white noise through an 8th-order Chebyshev type-I
-// low-pass (1 dB ripple) with its passband edge at the configured band, measured by the drift-corrected piezo every sample and by the quartz
-// every r-th sample, with periodic steady-state gains (period r) computed once by iterating the
-// Riccati recursion over one period until it repeats, and with a lag L > 0 a fixed-lag smoother
-// of the same model (its steady-state gains per phase and lag, computed at construction).
-// Public for tests and benchmarks, like stages.hpp; the daemon uses Channel only.
+// low-pass (1 dB ripple) with its passband edge at the configured band, measured by the
+// drift-corrected piezo every sample and by the quartz every r-th sample, with periodic
+// steady-state gains (period r) computed once by iterating the Riccati recursion over one period
+// until it repeats, and with a lag L > 0 a fixed-lag smoother of the same model (its steady-state
+// gains per phase and lag, computed at construction). Public for tests and benchmarks, like
+// stages.hpp; the daemon uses Channel only.
 
 #include <cstdint>
 #include <memory>
@@ -72,7 +73,6 @@ struct SignalModel {
 /// samples (0: causal, run() only) and, for lag > 0, a ring of `ring` samples (a power of two
 /// > lag); throws std::invalid_argument as make_stage2 does.
 std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1,
-                                                       std::int64_t lag = 0,
-                                                       std::size_t ring = 0);
+                                                       std::int64_t lag = 0, std::size_t ring = 0);
 
 }  // namespace vibfuse::fusion::detail
