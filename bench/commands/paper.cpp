@@ -178,6 +178,16 @@ int run(const std::vector<std::string>& args) {
           Row{"rmse", "bound_causal_model", band,
               std::sqrt(vibfuse::fusion::detail::make_quartz_aided(p, var1)->model_error_var()),
               std::nullopt});
+      // The fixed-lag smoother's own predicted error at vibfuse_lag's lag (same model).
+      const auto pl = vibfuse::scenarios::method_params(Method::vibfuse_lag, info);
+      const auto lag = std::llround(pl.lag_s * pl.fs2_hz);
+      std::size_t ring = 1;
+      while (ring <= static_cast<std::size_t>(lag)) ring <<= 1;
+      rows.push_back(Row{
+          "rmse", "bound_lag_model", band,
+          std::sqrt(
+              vibfuse::fusion::detail::make_quartz_aided(pl, var1, lag, ring)->model_error_var()),
+          std::nullopt});
     }
   }
 

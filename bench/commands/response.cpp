@@ -68,6 +68,19 @@ int run(const std::vector<std::string>& args) {
     c.drive = thermal;
     chains.push_back(c);
   }
+  for (double lag_s : {0.0, 0.02}) {
+    // The band-limited case: flat quartz, a 1 kHz band, the quartz-aided denoiser (causal) or
+    // its fixed-lag smoother.
+    Chain c;
+    c.name = lag_s > 0.0 ? "vibfuse-band-lag" : "vibfuse-band";
+    c.settings = std::string("joint, flat quartz, signal_bandwidth_hz = 1000, ") +
+                 (lag_s > 0.0 ? "lag_s = 0.02 (512 samples)" : "causal") +
+                 ", default noise (sigma1^2 = 1e-4, sigma2^2 = 1e-2), fs2 = 25600 Hz, r = 128";
+    c.params.lag_s = lag_s;
+    c.params.denoise.signal_bandwidth_hz = 1000.0;
+    c.drive = thermal;
+    chains.push_back(c);
+  }
   {
     Chain c;
     c.name = "two_stage-1k";

@@ -78,9 +78,10 @@ void joint(benchmark::State& state, double lag_s) {
   run_chain(state, joint_params(lag_s));
 }
 
-/// The joint chain with a flat quartz and a 1 kHz band: the quartz-aided denoiser (8 states).
-void joint_band(benchmark::State& state) {
-  ChannelParams p = joint_params(0.0);
+/// The joint chain with a flat quartz and a 1 kHz band: the quartz-aided denoiser (8 states),
+/// causal or as the fixed-lag smoother (lag in seconds).
+void joint_band(benchmark::State& state, double lag_s) {
+  ChannelParams p = joint_params(lag_s);
   p.drift.quartz_corner_hz = 0.0;
   p.drift.observation_var = 1.01e-2;
   p.denoise.signal_bandwidth_hz = 1000.0;
@@ -132,7 +133,8 @@ BENCHMARK_CAPTURE(chain, production, DriftMethod::local_poly, DenoiseMethod::ste
 BENCHMARK_CAPTURE(chain, complementary, DriftMethod::complementary, DenoiseMethod::steady_state);
 BENCHMARK_CAPTURE(joint, causal, 0.0);
 BENCHMARK_CAPTURE(joint, lag_20ms, 0.02);
-BENCHMARK(joint_band);
+BENCHMARK_CAPTURE(joint_band, causal, 0.0);
+BENCHMARK_CAPTURE(joint_band, lag_20ms, 0.02);
 
 }  // namespace
 }  // namespace vibfuse::fusion

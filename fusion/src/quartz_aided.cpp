@@ -511,7 +511,7 @@ namespace {
 // / 0.0111 / 0.0109 at 10 Hz (the closer the model is to the flat band, the better); 8 states
 // keep a sample under 100 flops. A Chebyshev edge is sharper at the same order: ripple 0 / 0.1 /
 // 0.5 / 1 / 2 dB gave 0.0114 / 0.0109 / 0.0108 / 0.0108 / 0.0109 causal and 0.0414 / 0.0398 /
-// 0.0392 / 0.0391 / 0.0391 in the 100 Hz band (lagged 0.0136 / 0.0116 / 0.0110 / 0.0108 /
+// 0.0392 / 0.0391 / 0.0391 in the 100 Hz band (lagged 0.0136 / 0.0116 / 0.0110 / 0.0107 /
 // 0.0105), with the in-band gain of a 1 kHz band at 25.6 kHz no worse (docs/fusion.md).
 constexpr int kOrder = 8;
 constexpr double kRippleDb = 1.0;

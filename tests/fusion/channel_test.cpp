@@ -59,6 +59,14 @@ TEST(ChannelConstruction, RejectsEachBadParameterByName) {
   expect_rejected([](auto& p) { p.denoise.order_p = 0; }, "denoise.order_p");
   expect_rejected([](auto& p) { p.denoise.order_p = 9; }, "denoise.order_p");
   expect_rejected([](auto& p) { p.denoise.measurement_var = 0; }, "denoise.measurement_var");
+  expect_rejected([](auto& p) { p.denoise.measurement_var = -1e-3; }, "denoise.measurement_var");
+  expect_rejected([](auto& p) { p.noise_window_s = -1.0; }, "noise_window_s");
+  expect_rejected(
+      [](auto& p) {
+        p.noise = NoiseSource::automatic;  // needs a window to estimate over
+        p.noise_window_s = 0.0;
+      },
+      "noise_window_s");
   expect_rejected(
       [](auto& p) {
         p.denoise.signal_bandwidth_hz = 1000;

@@ -140,10 +140,20 @@ TEST(JointFusion, BandLimitedDenoiserKeepsInBandAmplitudes) {
   p.fs2_hz = 1000.0;
   p.ratio = 10;
   p.denoise.signal_bandwidth_hz = 200.0;
-  for (double f : {1.0, 10.0, 40.0, 100.0}) {
+  // Causal, and as the fixed-lag smoother (20 samples): the lagged output keeps the index of
+  // its measurement (delay 0), and its gain is flat up to the band edge.
+  for (double lag_s : {0.0, 0.02}) {
+    p.lag_s = lag_s;
+    for (double f : {1.0, 10.0, 40.0, 100.0}) {
+      const ResponsePoint rp = measure_response(p, f, ResponseDrive{});
+      EXPECT_NEAR(rp.gain_db, 0.0, 0.1) << f << " Hz, lag " << lag_s;
+      EXPECT_LT(std::abs(rp.delay_samples), 0.1) << f << " Hz, lag " << lag_s;
+    }
+  }
+  for (double f : {150.0, 190.0}) {
     const ResponsePoint rp = measure_response(p, f, ResponseDrive{});
-    EXPECT_NEAR(rp.gain_db, 0.0, 0.1) << f << " Hz";
-    EXPECT_LT(std::abs(rp.delay_samples), 0.1) << f << " Hz";
+    EXPECT_NEAR(rp.gain_db, 0.0, 0.1) << f << " Hz, lagged";
+    EXPECT_LT(std::abs(rp.delay_samples), 0.05) << f << " Hz, lagged";
   }
 }
 
@@ -189,42 +199,48 @@ TEST(JointFusion, LaggedOutputCarriesTheIndexOfItsMeasurement) {
 }
 
 TEST(JointFusion, GapsComeOutAsNaNAndLoseAtMostTheLagCounted) {
-  const auto p = mine_params(0.01);  // 256 samples
-  fusion::Channel c(p);
-  const auto lag = c.lag_samples();
-  std::vector<double> x2(128, 0.25), out(128);
-  std::int64_t k2 = 0;
-  std::vector<std::pair<std::int64_t, double>> seen;  // (index, value) of every output
-  auto feed = [&](std::int64_t first) {
-    c.update_low(first / 128, 0.0, 0.25);
-    c.process(first, x2, out);
-    for (std::size_t i = 0; i < out.size(); ++i) {
-      seen.emplace_back(first - lag + static_cast<std::int64_t>(i), out[i]);
+  // The modelled quartz (the lag line of raw samples) and a flat quartz with a band (the lag
+  // line kept by the fixed-lag denoiser).
+  auto band = mine_params(0.01);
+  band.drift.quartz_corner_hz = 0.0;
+  band.denoise.signal_bandwidth_hz = 1000.0;
+  for (const auto& p : {mine_params(0.01), band}) {  // 256 samples
+    fusion::Channel c(p);
+    const auto lag = c.lag_samples();
+    std::vector<double> x2(128, 0.25), out(128);
+    std::int64_t k2 = 0;
+    std::vector<std::pair<std::int64_t, double>> seen;  // (index, value) of every output
+    auto feed = [&](std::int64_t first) {
+      c.update_low(first / 128, 0.0, 0.25);
+      c.process(first, x2, out);
+      for (std::size_t i = 0; i < out.size(); ++i) {
+        seen.emplace_back(first - lag + static_cast<std::int64_t>(i), out[i]);
+      }
+    };
+    for (; k2 < 128 * 40; k2 += 128) feed(k2);
+    const std::int64_t gap1 = 128;  // shorter than the lag
+    k2 += gap1;
+    feed(k2);
+    k2 += 128;
+    const std::int64_t gap_start = k2;
+    const std::int64_t gap2 = 128 * 10;  // longer than the lag
+    k2 += gap2;
+    for (int b = 0; b < 10; ++b, k2 += 128) feed(k2);
+    EXPECT_EQ(c.stats().lag_lost_samples,
+              static_cast<std::uint64_t>(std::min(gap1, lag) + std::min(gap2, lag)));
+    // Indices are strictly increasing within each call's range; NaN exactly where nothing was
+    // measured (the start, the gaps), finite everywhere else.
+    for (const auto& [idx, v] : seen) {
+      const bool measured = idx >= 0 && !(idx >= 128 * 40 && idx < 128 * 40 + gap1) &&
+                            !(idx >= gap_start && idx < gap_start + gap2);
+      if (measured) {
+        EXPECT_TRUE(std::isfinite(v)) << idx;
+      } else {
+        EXPECT_TRUE(std::isnan(v)) << idx;
+      }
     }
-  };
-  for (; k2 < 128 * 40; k2 += 128) feed(k2);
-  const std::int64_t gap1 = 128;  // shorter than the lag
-  k2 += gap1;
-  feed(k2);
-  k2 += 128;
-  const std::int64_t gap_start = k2;
-  const std::int64_t gap2 = 128 * 10;  // longer than the lag
-  k2 += gap2;
-  for (int b = 0; b < 10; ++b, k2 += 128) feed(k2);
-  EXPECT_EQ(c.stats().lag_lost_samples,
-            static_cast<std::uint64_t>(std::min(gap1, lag) + std::min(gap2, lag)));
-  // Indices are strictly increasing within each call's range; NaN exactly where nothing was
-  // measured (the start, the gaps), finite everywhere else.
-  for (const auto& [idx, v] : seen) {
-    const bool measured = idx >= 0 && !(idx >= 128 * 40 && idx < 128 * 40 + gap1) &&
-                          !(idx >= gap_start && idx < gap_start + gap2);
-    if (measured) {
-      EXPECT_TRUE(std::isfinite(v)) << idx;
-    } else {
-      EXPECT_TRUE(std::isnan(v)) << idx;
-    }
+    EXPECT_EQ(c.stats().rejected_samples, 0u);
   }
-  EXPECT_EQ(c.stats().rejected_samples, 0u);
 }
 
 TEST(JointFusion, WithoutQuartzThePiezoPassesDelayedAndFinite) {
