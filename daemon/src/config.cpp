@@ -152,6 +152,11 @@ const Schema<FusionConfig>& FusionConfig::schema() {
                  {.doc = "joint: window over which both sensors' noise densities are estimated "
                          "from the innovations, s (0: off); vibfuse_channel_sensor_noise_density.",
                   .min = 0})
+          .field("noise", &FusionConfig::noise,
+                 {.doc = "joint: sensor noise levels the filter runs with: config "
+                         "(drift.observation_var, denoise.measurement_var) or auto (the "
+                         "estimates of each noise window, adopted once they move > 10 %).",
+                  .choices = {"config", "auto"}})
           .field("drift", &FusionConfig::drift, {.doc = "Stage 1: drift estimation."})
           .field("denoise", &FusionConfig::denoise, {.doc = "Stage 2: denoising."});
   return s;
@@ -609,6 +614,8 @@ fusion::ChannelParams channel_params(const ChannelConfig& ch, double fs_high_hz)
                                              : fusion::FusionMethod::joint;
   p.lag_s = ch.fusion.lag_s;
   p.noise_window_s = ch.fusion.noise_window_s;
+  p.noise =
+      ch.fusion.noise == "auto" ? fusion::NoiseSource::automatic : fusion::NoiseSource::configured;
   if (d.observation == "point" || (d.observation == "auto" && d.method == "faithful")) {
     p.drift.observation = fusion::DriftObservation::point;
   } else {

@@ -235,6 +235,31 @@ TEST(DaemonConfig, BadLagIsReportedAtTheChannelsFusionKey) {
   EXPECT_NE(find(r, "channels[0].fusion.method"), nullptr) << all(r);
 }
 
+TEST(DaemonConfig, NoiseAutoMapsOntoTheChannelAndBadValuesAreReportedAtTheirKey) {
+  const std::string text = replace(kGood, "    labels: {machine: m1, point: de, axis: x}",
+                                   "    labels: {machine: m1, point: de, axis: x}\n"
+                                   "    fusion: {noise: auto, noise_window_s: 30}");
+  const auto r = load(text);
+  ASSERT_TRUE(r.cfg) << all(r);
+  const auto p = channel_params(r.cfg->channels[0], 25600.0);
+  EXPECT_EQ(p.noise, fusion::NoiseSource::automatic);
+  EXPECT_EQ(channel_params(load(kGood).cfg->channels[0], 25600.0).noise,
+            fusion::NoiseSource::configured);
+  // An unknown value: the key itself, with its position.
+  const std::string bad = replace(text, "noise: auto", "noise: guess");
+  const auto rb = load(bad);
+  EXPECT_FALSE(rb.cfg);
+  const auto* d = find(rb, "channels[0].fusion.noise");
+  ASSERT_NE(d, nullptr) << all(rb);
+  EXPECT_EQ(d->mark.line, where(bad, "guess").line);
+  // auto without a window to estimate over: the fusion core names the keys.
+  const auto rw = load(replace(text, "noise_window_s: 30", "noise_window_s: 0"));
+  EXPECT_FALSE(rw.cfg);
+  const auto* dw = find(rw, "channels[0].fusion");
+  ASSERT_NE(dw, nullptr) << all(rw);
+  EXPECT_NE(dw->message.find("noise_window_s"), std::string::npos) << dw->message;
+}
+
 TEST(DaemonConfig, ChannelMustReferenceDeclaredStreams) {
   const std::string text = replace(kGood, "high: hi", "high: nope");
   const auto r = load(text);

@@ -95,6 +95,7 @@ struct FusionConfig {
   std::string method = "joint";  ///< joint (production) or two_stage (the paper's structure)
   double lag_s = 0.0;            ///< joint: fixed output lag, s (0 = causal)
   double noise_window_s = 60.0;  ///< joint: noise estimation window, s (0 = off)
+  std::string noise = "config";  ///< joint: sensor noise levels from the config, or "auto"
   DriftConfig drift;
   DenoiseConfig denoise;
   static const config::Schema<FusionConfig>& schema();
