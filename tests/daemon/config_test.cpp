@@ -194,11 +194,15 @@ TEST(DaemonConfig, FractionalRatioLiteralIsATypeError) {
   EXPECT_NE(d->message.find("integer"), std::string::npos);
 }
 
+/// kGood with `fusion: <settings>` on its channel.
+std::string with_fusion(const std::string& settings) {
+  return replace(kGood, "    labels: {machine: m1, point: de, axis: x}",
+                 "    labels: {machine: m1, point: de, axis: x}\n    fusion: " + settings);
+}
+
 TEST(DaemonConfig, JointFusionSettingsMapOntoTheChannel) {
-  const std::string text = replace(kGood, "    labels: {machine: m1, point: de, axis: x}",
-                                   "    labels: {machine: m1, point: de, axis: x}\n"
-                                   "    fusion: {method: joint, lag_s: 0.02, drift: "
-                                   "{quartz_corner_hz: 50}}");
+  const std::string text =
+      with_fusion("{method: joint, lag_s: 0.02, drift: {quartz_corner_hz: 50}}");
   const auto r = load(text);
   ASSERT_TRUE(r.cfg) << all(r);
   const auto p = channel_params(r.cfg->channels[0], 25600.0);
@@ -236,9 +240,7 @@ TEST(DaemonConfig, BadLagIsReportedAtTheChannelsFusionKey) {
 }
 
 TEST(DaemonConfig, NoiseAutoMapsOntoTheChannelAndBadValuesAreReportedAtTheirKey) {
-  const std::string text = replace(kGood, "    labels: {machine: m1, point: de, axis: x}",
-                                   "    labels: {machine: m1, point: de, axis: x}\n"
-                                   "    fusion: {noise: auto, noise_window_s: 30}");
+  const std::string text = with_fusion("{noise: auto, noise_window_s: 30}");
   const auto r = load(text);
   ASSERT_TRUE(r.cfg) << all(r);
   const auto p = channel_params(r.cfg->channels[0], 25600.0);

@@ -60,22 +60,32 @@ Record record(std::size_t n, double sigma1, double sigma2) {
   return rec;
 }
 
+/// The record's quartz samples in the power-of-two ring, indexed by k1, that QuartzView reads
+/// (one large enough to hold everything).
+struct QuartzRing {
+  explicit QuartzRing(const Record& rec) {
+    std::size_t ring = 1;
+    while (ring < rec.x1_val.size()) ring <<= 1;
+    val.assign(ring, 0.0);
+    tag.assign(ring, -1);
+    for (std::size_t i = 0; i < rec.x1_val.size(); ++i) {
+      val[i] = rec.x1_val[i];
+      tag[i] = rec.x1_tag[i];
+    }
+  }
+  [[nodiscard]] QuartzView view() const { return {val.data(), tag.data(), val.size() - 1}; }
+  std::vector<double> val;
+  std::vector<std::int64_t> tag;
+};
+
 TEST(QuartzAided, PeriodicGainsEqualTheTimeVaryingFilterAfterConvergence) {
   const ChannelParams p = params();
   const double var1 = 1e-4, var2 = p.denoise.measurement_var;
   auto den = make_quartz_aided(p, var1);
   const std::size_t n = 40000;
   const Record rec = record(n, std::sqrt(var1), std::sqrt(var2));
-  // The view expects a power-of-two ring indexed by k1; one large enough holds everything.
-  std::size_t ring = 1;
-  while (ring < rec.x1_val.size()) ring <<= 1;
-  std::vector<double> val(ring);
-  std::vector<std::int64_t> tag(ring, -1);
-  for (std::size_t i = 0; i < rec.x1_val.size(); ++i) {
-    val[i] = rec.x1_val[i];
-    tag[i] = rec.x1_tag[i];
-  }
-  const QuartzView view{val.data(), tag.data(), ring - 1};
+  const QuartzRing samples(rec);
+  const QuartzView view = samples.view();
   std::vector<double> out = rec.piezo;
   // In blocks of uneven size, so the phase is carried across calls.
   for (std::size_t i = 0; i < n;) {
@@ -172,15 +182,8 @@ TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
   auto causal = make_quartz_aided(p, var1);
   const std::size_t n = 20000;
   const Record rec = record(n, std::sqrt(var1), std::sqrt(var2));
-  std::size_t ring = 1;
-  while (ring < rec.x1_val.size()) ring <<= 1;
-  std::vector<double> val(ring);
-  std::vector<std::int64_t> tag(ring, -1);
-  for (std::size_t i = 0; i < rec.x1_val.size(); ++i) {
-    val[i] = rec.x1_val[i];
-    tag[i] = rec.x1_tag[i];
-  }
-  const QuartzView view{val.data(), tag.data(), ring - 1};
+  const QuartzRing samples(rec);
+  const QuartzView view = samples.view();
   std::vector<double> lagged(n, kNaN), filtered = rec.piezo;
   for (std::size_t i = 0; i < n;) {  // blocks of uneven size, read back as soon as final
     const std::size_t len = std::min<std::size_t>(n - i, 5 + i % 13);
