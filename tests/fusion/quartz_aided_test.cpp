@@ -170,15 +170,15 @@ TEST(QuartzAided, AMissingQuartzSampleFallsBackToThePiezoForThatInstant) {
   EXPECT_LT(se_a, 0.5 * se_b);  // the quartz helps, and its absence breaks nothing
 }
 
-TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
+/// Runs the fixed-lag denoiser with `lag` samples against the reference below.
+void check_fixed_lag(std::int64_t lag) {
   // The reference: the time-varying Kalman filter of the state augmented with the vibration of
   // the last L samples, [x(k); v(k-1) .. v(k-L)], covariance propagated every sample; its last
   // entry after the update at k is the estimate of v(k - L) from all data up to k.
   const ChannelParams p = params();
   const double var1 = 1e-4, var2 = p.denoise.measurement_var;
-  constexpr std::int64_t kLag = 23;  // not a multiple of the ratio: every phase pairing occurs
-  auto den = make_quartz_aided(p, var1, kLag, 64);
-  ASSERT_EQ(den->lag(), kLag);
+  auto den = make_quartz_aided(p, var1, lag, 64);
+  ASSERT_EQ(den->lag(), lag);
   auto causal = make_quartz_aided(p, var1);
   const std::size_t n = 20000;
   const Record rec = record(n, std::sqrt(var1), std::sqrt(var2));
@@ -188,8 +188,8 @@ TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
   for (std::size_t i = 0; i < n;) {  // blocks of uneven size, read back as soon as final
     const std::size_t len = std::min<std::size_t>(n - i, 5 + i % 13);
     den->push(static_cast<std::int64_t>(i), std::span(rec.piezo).subspan(i, len), view);
-    const auto done = static_cast<std::int64_t>(i + len) - kLag;
-    const std::int64_t from = std::max<std::int64_t>(0, static_cast<std::int64_t>(i) - kLag);
+    const auto done = static_cast<std::int64_t>(i + len) - lag;
+    const std::int64_t from = std::max<std::int64_t>(0, static_cast<std::int64_t>(i) - lag);
     if (done > from) {
       den->take(from, std::span(lagged).subspan(static_cast<std::size_t>(from),
                                                 static_cast<std::size_t>(done - from)));
@@ -199,11 +199,11 @@ TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
   causal->run(0, filtered, view);
 
   const SignalModel m = joint_signal_model(p.denoise, kFs2);
-  const auto ns = m.f.rows(), na = ns + kLag;
+  const auto ns = m.f.rows(), na = ns + lag;
   Eigen::MatrixXd fa = Eigen::MatrixXd::Zero(na, na), qa = Eigen::MatrixXd::Zero(na, na);
   fa.topLeftCorner(ns, ns) = m.f;
   fa(ns, 0) = 1.0;
-  for (std::int64_t i = 1; i < kLag; ++i) fa(ns + i, ns + i - 1) = 1.0;
+  for (std::int64_t i = 1; i < lag; ++i) fa(ns + i, ns + i - 1) = 1.0;
   qa.topLeftCorner(ns, ns) = m.q;
   // Per-phase gain for a constant of the reference, as the denoiser normalises by its own.
   auto run_reference = [&](auto&& piezo, auto&& quartz, std::vector<double>& est) {
@@ -212,7 +212,7 @@ TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
     Eigen::MatrixXd pc = m.q;
     for (int i = 0; i < 64; ++i) pc = m.f * pc * m.f.transpose() + m.q;
     pa.topLeftCorner(ns, ns) = pc;
-    for (std::int64_t i = 0; i < kLag; ++i) pa(ns + i, ns + i) = 1e6;  // unknown past
+    for (std::int64_t i = 0; i < lag; ++i) pa(ns + i, ns + i) = 1e6;  // unknown past
     est.assign(n, kNaN);
     for (std::size_t k = 1; k < n; ++k) {
       z = fa * z;
@@ -225,7 +225,7 @@ TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
       };
       if (k % kRatio == 0) update(quartz(k / kRatio), var1);
       update(piezo(k), var2);
-      if (k >= static_cast<std::size_t>(kLag)) est[k - kLag] = z(na - 1);
+      if (k >= static_cast<std::size_t>(lag)) est[k - lag] = z(na - 1);
     }
   };
   std::vector<double> ref, ones;
@@ -233,17 +233,23 @@ TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
                 [&](std::size_t k1) { return rec.x1_val[k1]; }, ref);
   run_reference([](std::size_t) { return 1.0; }, [](std::size_t) { return 1.0; }, ones);
   double max_diff = 0.0, se_lag = 0.0, se_causal = 0.0;
-  for (std::size_t k = n / 2; k + kLag < n; ++k) {
-    const double inv_gain = 1.0 / ones[n - kLag - 1 - ((n - kLag - 1 - k) % kRatio)];
+  for (std::size_t k = n / 2; k + lag < n; ++k) {
+    const double inv_gain = 1.0 / ones[n - lag - 1 - ((n - lag - 1 - k) % kRatio)];
     max_diff = std::max(max_diff, std::abs(lagged[k] - ref[k] * inv_gain));
     se_lag += (lagged[k] - rec.truth[k]) * (lagged[k] - rec.truth[k]);
     se_causal += (filtered[k] - rec.truth[k]) * (filtered[k] - rec.truth[k]);
   }
-  std::printf("max |fixed-lag - augmented reference| %.3e; RMSE lag %.5f, causal %.5f\n", max_diff,
-              std::sqrt(se_lag / (n / 2)), std::sqrt(se_causal / (n / 2)));
-  EXPECT_LT(max_diff, 1e-9);
-  // A lag of 23 samples at 2 kHz is a fraction of the 20 Hz band's period, yet it helps.
-  EXPECT_LT(se_lag, 0.9 * se_causal);
+  std::printf("lag %lld: max |fixed-lag - augmented reference| %.3e; RMSE lag %.5f, causal %.5f\n",
+              static_cast<long long>(lag), max_diff, std::sqrt(se_lag / (n / 2)),
+              std::sqrt(se_causal / (n / 2)));
+  EXPECT_LT(max_diff, 1e-9) << lag;
+  // A lag of a few ms at 2 kHz is a fraction of the 20 Hz band's period, yet it helps.
+  EXPECT_LT(se_lag, 0.9 * se_causal) << lag;
+}
+
+TEST(QuartzAided, FixedLagEqualsTheAugmentedStateKalmanFilterAfterConvergence) {
+  check_fixed_lag(7);   // shorter than the quartz period (r = 10): the direct form
+  check_fixed_lag(23);  // longer, and not a multiple of r (every phase pairing): the block form
 }
 
 }  // namespace
