@@ -5,6 +5,7 @@
 #include <complex>
 #include <limits>
 #include <numbers>
+#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -139,10 +140,20 @@ TEST(JointFusion, BandLimitedDenoiserKeepsInBandAmplitudes) {
   p.fs2_hz = 1000.0;
   p.ratio = 10;
   p.denoise.signal_bandwidth_hz = 200.0;
-  for (double f : {1.0, 10.0, 40.0, 100.0}) {
+  // Causal, and as the fixed-lag smoother (20 samples): the lagged output keeps the index of
+  // its measurement (delay 0), and its gain is flat up to the band edge.
+  for (double lag_s : {0.0, 0.02}) {
+    p.lag_s = lag_s;
+    for (double f : {1.0, 10.0, 40.0, 100.0}) {
+      const ResponsePoint rp = measure_response(p, f, ResponseDrive{});
+      EXPECT_NEAR(rp.gain_db, 0.0, 0.1) << f << " Hz, lag " << lag_s;
+      EXPECT_LT(std::abs(rp.delay_samples), 0.1) << f << " Hz, lag " << lag_s;
+    }
+  }
+  for (double f : {150.0, 190.0}) {
     const ResponsePoint rp = measure_response(p, f, ResponseDrive{});
-    EXPECT_NEAR(rp.gain_db, 0.0, 0.1) << f << " Hz";
-    EXPECT_LT(std::abs(rp.delay_samples), 0.1) << f << " Hz";
+    EXPECT_NEAR(rp.gain_db, 0.0, 0.1) << f << " Hz, lagged";
+    EXPECT_LT(std::abs(rp.delay_samples), 0.05) << f << " Hz, lagged";
   }
 }
 
@@ -188,42 +199,48 @@ TEST(JointFusion, LaggedOutputCarriesTheIndexOfItsMeasurement) {
 }
 
 TEST(JointFusion, GapsComeOutAsNaNAndLoseAtMostTheLagCounted) {
-  const auto p = mine_params(0.01);  // 256 samples
-  fusion::Channel c(p);
-  const auto lag = c.lag_samples();
-  std::vector<double> x2(128, 0.25), out(128);
-  std::int64_t k2 = 0;
-  std::vector<std::pair<std::int64_t, double>> seen;  // (index, value) of every output
-  auto feed = [&](std::int64_t first) {
-    c.update_low(first / 128, 0.0, 0.25);
-    c.process(first, x2, out);
-    for (std::size_t i = 0; i < out.size(); ++i) {
-      seen.emplace_back(first - lag + static_cast<std::int64_t>(i), out[i]);
+  // The modelled quartz (the lag line of raw samples) and a flat quartz with a band (the lag
+  // line kept by the fixed-lag denoiser).
+  auto band = mine_params(0.01);
+  band.drift.quartz_corner_hz = 0.0;
+  band.denoise.signal_bandwidth_hz = 1000.0;
+  for (const auto& p : {mine_params(0.01), band}) {  // 256 samples
+    fusion::Channel c(p);
+    const auto lag = c.lag_samples();
+    std::vector<double> x2(128, 0.25), out(128);
+    std::int64_t k2 = 0;
+    std::vector<std::pair<std::int64_t, double>> seen;  // (index, value) of every output
+    auto feed = [&](std::int64_t first) {
+      c.update_low(first / 128, 0.0, 0.25);
+      c.process(first, x2, out);
+      for (std::size_t i = 0; i < out.size(); ++i) {
+        seen.emplace_back(first - lag + static_cast<std::int64_t>(i), out[i]);
+      }
+    };
+    for (; k2 < 128 * 40; k2 += 128) feed(k2);
+    const std::int64_t gap1 = 128;  // shorter than the lag
+    k2 += gap1;
+    feed(k2);
+    k2 += 128;
+    const std::int64_t gap_start = k2;
+    const std::int64_t gap2 = 128 * 10;  // longer than the lag
+    k2 += gap2;
+    for (int b = 0; b < 10; ++b, k2 += 128) feed(k2);
+    EXPECT_EQ(c.stats().lag_lost_samples,
+              static_cast<std::uint64_t>(std::min(gap1, lag) + std::min(gap2, lag)));
+    // Indices are strictly increasing within each call's range; NaN exactly where nothing was
+    // measured (the start, the gaps), finite everywhere else.
+    for (const auto& [idx, v] : seen) {
+      const bool measured = idx >= 0 && !(idx >= 128 * 40 && idx < 128 * 40 + gap1) &&
+                            !(idx >= gap_start && idx < gap_start + gap2);
+      if (measured) {
+        EXPECT_TRUE(std::isfinite(v)) << idx;
+      } else {
+        EXPECT_TRUE(std::isnan(v)) << idx;
+      }
     }
-  };
-  for (; k2 < 128 * 40; k2 += 128) feed(k2);
-  const std::int64_t gap1 = 128;  // shorter than the lag
-  k2 += gap1;
-  feed(k2);
-  k2 += 128;
-  const std::int64_t gap_start = k2;
-  const std::int64_t gap2 = 128 * 10;  // longer than the lag
-  k2 += gap2;
-  for (int b = 0; b < 10; ++b, k2 += 128) feed(k2);
-  EXPECT_EQ(c.stats().lag_lost_samples,
-            static_cast<std::uint64_t>(std::min(gap1, lag) + std::min(gap2, lag)));
-  // Indices are strictly increasing within each call's range; NaN exactly where nothing was
-  // measured (the start, the gaps), finite everywhere else.
-  for (const auto& [idx, v] : seen) {
-    const bool measured = idx >= 0 && !(idx >= 128 * 40 && idx < 128 * 40 + gap1) &&
-                          !(idx >= gap_start && idx < gap_start + gap2);
-    if (measured) {
-      EXPECT_TRUE(std::isfinite(v)) << idx;
-    } else {
-      EXPECT_TRUE(std::isnan(v)) << idx;
-    }
+    EXPECT_EQ(c.stats().rejected_samples, 0u);
   }
-  EXPECT_EQ(c.stats().rejected_samples, 0u);
 }
 
 TEST(JointFusion, WithoutQuartzThePiezoPassesDelayedAndFinite) {
@@ -240,6 +257,69 @@ TEST(JointFusion, WithoutQuartzThePiezoPassesDelayedAndFinite) {
     ASSERT_EQ(out2[i], idx < 512 ? x2[idx] : x2[idx - 512]) << i;
   }
   EXPECT_EQ(c.stats().low_updates, 0u);
+}
+
+TEST(JointFusion, AutoNoiseAdoptsTheEstimatesAndFollowsAStepOfThePiezoNoise) {
+  // `mine`'s sensors, configured 2x off; the piezo's noise doubles at 150 s. With noise: auto
+  // the filter runs with the estimates of each 30 s window once they move by more than 10 %.
+  auto p = mine_params(0.02);
+  p.noise = fusion::NoiseSource::automatic;
+  p.noise_window_s = 30.0;
+  p.denoise.measurement_var *= 4.0;
+  p.drift.observation_var *= 4.0;
+  const std::size_t r = 128, per_s = 200, windows = 10;
+  const double sigma1 = 0.003;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  std::vector<double> x2(r), out(r);
+  // Runs `c` for `seconds` with the piezo noise sigma2(t); returns the levels in use (sigma)
+  // at the end of each window.
+  auto run = [&](fusion::Channel& c, std::size_t seconds, auto&& sigma2) {
+    std::vector<std::pair<double, double>> in_use;
+    for (std::size_t b = 0; b < seconds * per_s; ++b) {
+      const auto k1 = static_cast<std::int64_t>(b);
+      const double s2 = sigma2(b / per_s);
+      for (std::size_t i = 0; i < r; ++i) {
+        x2[i] = 0.3 + 1e-7 * static_cast<double>(b * r + i) + s2 * unit(rng);
+      }
+      c.update_low(k1, sigma1 * unit(rng), x2[0]);
+      c.process(k1 * 128, x2, out);
+      if ((b + 1) % (30 * per_s) == 0) {
+        in_use.emplace_back(std::sqrt(c.stats().piezo_var_in_use),
+                            std::sqrt(c.stats().quartz_var_in_use));
+        std::printf("t %3zu s: sigma2 in use %.5f, sigma1 in use %.5f, estimated %.4g %.4g\n",
+                    (b + 1) / per_s, in_use.back().first, in_use.back().second,
+                    c.stats().noise_density_piezo, c.stats().noise_density_quartz);
+      }
+    }
+    return in_use;
+  };
+  fusion::Channel c(p);
+  const auto in_use = run(c, 30 * windows, [](std::size_t t) { return t < 150 ? 0.03 : 0.06; });
+  ASSERT_EQ(in_use.size(), windows);
+  // The first window (it closes a little after 30 s, its estimate read at 60 s) holds the drift
+  // filter's convergence; from the second on (read at 90 s), before the step, and once a window
+  // after it has been seen (210..300 s): within 10 % of the truth.
+  for (std::size_t w = 2; w < 5; ++w) {
+    EXPECT_NEAR(in_use[w].first / 0.03, 1.0, 0.1) << w;
+    EXPECT_NEAR(in_use[w].second / sigma1, 1.0, 0.1) << w;
+  }
+  for (std::size_t w = 6; w < windows; ++w) {
+    EXPECT_NEAR(in_use[w].first / 0.06, 1.0, 0.1) << w;
+    EXPECT_NEAR(in_use[w].second / sigma1, 1.0, 0.1) << w;
+  }
+  // Adopted at the first window and after the step, not at every window (the tolerance).
+  EXPECT_GE(c.stats().noise_adoptions, 2u);
+  EXPECT_LT(c.stats().noise_adoptions, windows);
+  // With the configured levels (NoiseSource::configured) the filter keeps them, while it still
+  // publishes the estimates.
+  auto pc = p;
+  pc.noise = fusion::NoiseSource::configured;
+  fusion::Channel cc(pc);
+  const auto kept = run(cc, 90, [](std::size_t) { return 0.03; });
+  EXPECT_EQ(cc.stats().noise_adoptions, 0u);
+  EXPECT_DOUBLE_EQ(kept.back().first * kept.back().first, pc.denoise.measurement_var);
+  EXPECT_NEAR(cc.stats().noise_density_piezo / (0.03 * std::sqrt(2.0 / 25600.0)), 1.0, 0.1);
 }
 
 }  // namespace
