@@ -1,20 +1,41 @@
 # Front door. `make run` and `make test` work on a fresh Debian 12 machine: they install what is
 # missing (tools/install-deps.sh, idempotent), configure and build into build/, then run.
-BUILD_DIR ?= build
-BUILD_TYPE ?= RelWithDebInfo
+# ARCH=arm64 cross builds into build-arm64/ against an arm64 Debian root (docs/arm64.md):
+# `make package ARCH=arm64` gives the arm64 .deb, `make test ARCH=arm64` runs the unit and
+# component tests under qemu-user.
+ARCH ?=
 CONFIG ?= config/examples/simulated.yaml
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
+DEPS_BUILD = build
+DEPS_TEST = test
+ifeq ($(ARCH),arm64)
+BUILD_DIR ?= build-arm64
+# -O2 as the native package, without the debug info the package strips anyway (it halves the
+# cross build's time, which CI pays in full).
+BUILD_TYPE ?= Release
+ARM64_SYSROOT ?= $(CURDIR)/build-arm64-sysroot
+export VIBFUSE_ARM64_SYSROOT = $(ARM64_SYSROOT)
+CMAKE_FLAGS += -DCMAKE_TOOLCHAIN_FILE=$(CURDIR)/cmake/toolchain-aarch64.cmake \
+  -DVIBFUSE_ARM64_SYSROOT=$(ARM64_SYSROOT) -DVIBFUSE_BUILD_BENCH=OFF \
+  '-DCMAKE_CXX_FLAGS_RELEASE=-O2 -DNDEBUG' '-DCMAKE_C_FLAGS_RELEASE=-O2 -DNDEBUG'
+DEPS_BUILD = arm64
+DEPS_TEST = test arm64
+else ifneq ($(ARCH),)
+$(error ARCH=$(ARCH): only arm64 is cross built (or leave ARCH unset for a native build))
+endif
+BUILD_DIR ?= build
+BUILD_TYPE ?= RelWithDebInfo
 
 .PHONY: all deps deps-test configure build run test install package clean format
 
 all: build
 
 deps:
-	tools/install-deps.sh build
+	tools/install-deps.sh $(DEPS_BUILD)
 
 deps-test:
-	tools/install-deps.sh test
+	tools/install-deps.sh $(DEPS_TEST)
 
 $(BUILD_DIR)/build.ninja:
 	cmake -S . -B $(BUILD_DIR) -G Ninja -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) $(CMAKE_FLAGS)

@@ -62,8 +62,15 @@ set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "prometheus")
 # Runtime library dependencies: computed by dpkg-shlibdeps from the binary when it is installed
 # (dpkg-dev), so they follow what vibfused really links; otherwise the list dpkg-shlibdeps gave
 # for the Debian 12 build (without the version bounds).
+# A cross build (docs/arm64.md) names the target's Debian architecture (CPack would take the
+# build machine's) and uses the list: dpkg-shlibdeps reads the build machine's dpkg database, which
+# has no arm64 libraries. tools/ci-arm64.sh checks that list against the arm64 binary's NEEDED
+# entries and the sysroot's dpkg database, and installs the package into the arm64 root.
+if(CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR STREQUAL "aarch64")
+  set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE "arm64")
+endif()
 find_program(VIBFUSE_DPKG_SHLIBDEPS dpkg-shlibdeps)
-if(VIBFUSE_DPKG_SHLIBDEPS)
+if(VIBFUSE_DPKG_SHLIBDEPS AND NOT CMAKE_CROSSCOMPILING)
   set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 else()
   set(CPACK_DEBIAN_PACKAGE_DEPENDS

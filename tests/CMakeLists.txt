@@ -11,8 +11,21 @@ function(vibfuse_add_test name)
                        PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 180)
 endfunction()
 
+# A cross build (cmake/toolchain-aarch64.cmake, docs/arm64.md) runs the unit and component tiers
+# under qemu-user. The integration tier (the vibfused process driven by Python with Prometheus,
+# Chromium, mosquitto, docker files) and the CAN VM (an x86-64 kernel under qemu-system-x86) stay
+# native: the arm64 daemon itself is checked by installing its .deb into an arm64 root.
+set(VIBFUSE_NATIVE_ONLY_TESTS "")
+if(CMAKE_CROSSCOMPILING)
+  set(VIBFUSE_NATIVE_ONLY_TESTS integration can_vm)
+endif()
+
 file(GLOB children LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(child ${children})
+  get_filename_component(child_name ${child} NAME)
+  if(child_name IN_LIST VIBFUSE_NATIVE_ONLY_TESTS)
+    continue()
+  endif()
   if(IS_DIRECTORY ${child} AND EXISTS ${child}/CMakeLists.txt)
     add_subdirectory(${child})
   endif()

@@ -8,8 +8,9 @@ vibfuse_add_test(daemon_tests
 target_compile_definitions(daemon_tests PRIVATE
   VIBFUSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
-# `cmake --install` into a DESTDIR and `cpack -G DEB` (cmake/VibfusePackaging.cmake).
-if(TARGET vibfused)
+# `cmake --install` into a DESTDIR and `cpack -G DEB` (cmake/VibfusePackaging.cmake). A cross
+# build checks its package in an arm64 root instead (tools/ci-arm64.sh).
+if(TARGET vibfused AND NOT CMAKE_CROSSCOMPILING)
   add_test(NAME daemon.install_and_package
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR}
                    ${CMAKE_SOURCE_DIR})

@@ -9,7 +9,8 @@ vibfuse_add_test(mqtt_spool_tests
   LABELS mqtt)
 target_include_directories(mqtt_spool_tests PRIVATE ${CMAKE_SOURCE_DIR}/outputs/mqtt/include)
 
-if(NOT TARGET vibfused)
+# The broker tests are integration tier: native only (tests/CMakeLists.txt).
+if(NOT TARGET vibfused OR CMAKE_CROSSCOMPILING)
   return()
 endif()
 find_program(VIBFUSE_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)

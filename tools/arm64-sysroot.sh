@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Builds an arm64 Debian 12 root that serves two purposes for the arm64 cross build
+# (docs/arm64.md): the sysroot the cross compiler links against, and the arm64 system the
+# built .deb is installed into and run in (under qemu-user) as a check.
+# Why a separate root and not `apt-get install libfoo-dev:arm64` beside the amd64 packages:
+# libyaml-cpp-dev (and a few others) are not Multi-Arch: same, so their amd64 and arm64 -dev
+# packages cannot be co-installed on the build machine.
+# Usage: tools/arm64-sysroot.sh DIR      (run as root; about 4 minutes from nothing; a second
+#        run finds DIR complete and returns at once)
+# Also installs the cross toolchain and qemu-user-static and registers qemu-aarch64 with
+# binfmt_misc, so arm64 programs (tests, the chroot's dpkg) run transparently here.
+set -euo pipefail
+dir=${1:?usage: arm64-sysroot.sh DIR}
+export DEBIAN_FRONTEND=noninteractive
+
+host_pkgs=(mmdebstrap g++-aarch64-linux-gnu qemu-user-static binfmt-support)
+missing=()
+for p in "${host_pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+if [ ${#missing[@]} -ne 0 ]; then
+  apt-get update -q
+  apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+# binfmt_misc: the kernel hands arm64 ELF files to qemu-aarch64-static. The F (fix binary) flag
+# that Debian's registration sets lets it work inside the chroot too, where the interpreter
+# path does not exist.
+[ -e /proc/sys/fs/binfmt_misc/register ] || mount -t binfmt_misc binfmt_misc /proc/sys/fs/binfmt_misc
+update-binfmts --enable qemu-aarch64 >/dev/null 2>&1 || true
+
+# The stamp is written last, so an interrupted run is redone rather than taken as complete.
+stamp="$dir/.vibfuse-sysroot-complete"
+if [ -e "$stamp" ]; then
+  echo "arm64-sysroot: $dir already complete"
+  exit 0
+fi
+rm -rf "$dir"
+
+# The -dev packages of cmake/VibfuseDeps.cmake and the optional MQTT publisher (their runtime
+# libraries come with them, which the .deb check needs), plus the test libraries. Not
+# libbenchmark-dev: bench is not cross built.
+pkgs=(
+  libeigen3-dev libboost-dev libyaml-cpp-dev libspdlog-dev libfmt-dev prometheus-cpp-dev
+  nlohmann-json3-dev libssl-dev libmodbus-dev libsystemd-dev libmosquitto-dev
+  libgtest-dev libgmock-dev
+)
+# The same suites as a Debian 12 build machine (point release and security updates), so the
+# arm64 libraries have the versions the amd64 ones have.
+include=$(IFS=,; echo "${pkgs[*]}")
+mmdebstrap --architectures=arm64 --variant=minbase --include="$include" bookworm "$dir" \
+  "deb http://deb.debian.org/debian bookworm main" \
+  "deb http://deb.debian.org/debian bookworm-updates main" \
+  "deb http://deb.debian.org/debian-security bookworm-security main"
+touch "$stamp"
+echo "arm64-sysroot: ready at $dir"
