@@ -5,6 +5,8 @@ vibfuse_add_library(orders
   SOURCES src/tacho.cpp src/tracker.cpp src/transient.cpp
   PUBLIC_DEPS vibfuse::config nlohmann_json::nlohmann_json
   PRIVATE_DEPS Eigen3::Eigen)
+# PulseCounter (the DAQ pulse-counter format) is a header of the acquisition layer.
+target_include_directories(vibfuse_orders PUBLIC ${PROJECT_SOURCE_DIR}/acquisition/include)
 target_compile_options(vibfuse_orders PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)
 vibfuse_add_library(orders_publisher
   SOURCES src/publisher.cpp

@@ -3,8 +3,9 @@ if(NOT VIBFUSE_SYSTEM_PYTHON)
   set(VIBFUSE_SYSTEM_PYTHON python3)
 endif()
 vibfuse_add_test(can_decoder_test SOURCES decoder_test.cpp candump_test.cpp regression_test.cpp
+  pulse_counter_test.cpp
   ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_can_frame.cpp ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_candump.cpp
-  DEPS vibfuse::can_core LABELS can)
+  DEPS vibfuse::can_core vibfuse::orders LABELS can)
 target_compile_definitions(can_decoder_test PRIVATE
   VIBFUSE_SYSTEM_PYTHON="${VIBFUSE_SYSTEM_PYTHON}"
   VIBFUSE_CAN_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}"

@@ -12,6 +12,14 @@ Layout (holding and input registers hold the same data; 0-based addresses):
                       N samples, oldest first (slot k holds sample counter - N + k); right after
                       the window (B + 2 + N*words) the same counter as uint16.
                       Blocks b: float32 CDAB, int16 ABCD, uint32 DCBA, int32 BADC.
+  With --tacho-hz F, a keyphasor on the same sample clock: pulse j at sample index round(j * S),
+  S = rate / F samples per revolution, n = the pulses so far (those at index < counter):
+  5000                the pulse counter as uint16 (n - 1 + --tacho-counter-offset, wrapping),
+                      5001..5002 the sample index of its last increment as uint32 ABCD
+                      (the pulse-counter format; --tacho-reverse-after T steps it back by 3
+                      once, T s after the start)
+  5100..5101          pulse-time block: n as uint32 ABCD; 5102.. the times (uint32 ABCD) of the
+                      latest 8 pulses, oldest first (slot k holds pulse n - 8 + k)
   Registers from 6000 on do not exist (illegal data address).
 Sample i has w(i) = ((37 i) mod 2001) - 1000 and raw value per type: int16 w; uint16 w + 1000;
 int32 100000 w; uint32 100000 (w + 1000) + 7; float32 w / 8 (exact in binary).
@@ -71,6 +79,8 @@ class Device:
         # Sample i's registers depend on i mod PERIOD only: tabulate once.
         self.tables = [[encode(t, o, raw(t, k)) for k in range(PERIOD)] for t, o in BLOCKS]
         self.last = None
+        self.started = time.time()
+        self.reversed = 0
 
     def update(self):
         n = self.args.block
@@ -85,6 +95,22 @@ class Device:
             self.block.setValues(base + 2, window)
             self.block.setValues(base + 2 + len(window), [c & 0xFFFF])
         self.block.setValues(300, encode("float32", "ABCD", raw("float32", c - 1)))
+        if self.args.tacho_hz > 0:
+            self.update_tacho(c)
+
+    def update_tacho(self, c):
+        spr = self.args.rate / self.args.tacho_hz
+        n = int(math.floor((c - 1) / spr)) + 1  # pulses at round(j * spr) < c, j = 0 .. n-1
+        if n < 8:
+            return
+        at = lambda j: int(round(j * spr)) & 0xFFFFFFFF
+        rev = self.args.tacho_reverse_after
+        if rev is not None and not self.reversed and time.time() - self.started >= rev:
+            self.reversed = 3
+        count = (n - 1 + self.args.tacho_counter_offset - self.reversed) & 0xFFFF
+        self.block.setValues(5000, [count] + encode("uint32", "ABCD", at(n - 1)))
+        times = [w for j in range(n - 8, n) for w in encode("uint32", "ABCD", at(j))]
+        self.block.setValues(5100, encode("uint32", "ABCD", n & 0xFFFFFFFF) + times)
 
     async def run(self):
         while True:
@@ -101,6 +127,11 @@ async def main():
     p.add_argument("--rate", type=float, default=200.0, help="block-mode sample rate, Hz")
     p.add_argument("--block", type=int, default=64, help="samples in each block window")
     p.add_argument("--epoch", type=float, default=None, help="time.time() of sample 0")
+    p.add_argument("--tacho-hz", type=float, default=0.0, help="keyphasor shaft speed, Hz")
+    p.add_argument("--tacho-counter-offset", type=int, default=0,
+                   help="added to the uint16 pulse counter (a start near 65535 wraps soon)")
+    p.add_argument("--tacho-reverse-after", type=float, default=None,
+                   help="s after the start at which the pulse counter steps back by 3, once")
     args = p.parse_args()
     if args.epoch is None:
         args.epoch = time.time() - 100.0

@@ -372,7 +372,7 @@ TEST(ModbusDocs, DocumentEverySetting) {
       EXPECT_NE(doc.find("| `" + k + "` |"), std::string::npos) << "undocumented key " << k;
     }
   }
-  EXPECT_EQ(n, 17U + 11U + 4U);
+  EXPECT_EQ(n, 17U + 11U + 5U);
 }
 
 TEST(ModbusExamples, ModbusSourcesInExampleConfigsValidate) {

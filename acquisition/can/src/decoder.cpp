@@ -69,6 +69,10 @@ const char* to_string(DecodeStatus s) {
       return "backward";
     case DecodeStatus::kBadValue:
       return "bad_value";
+    case DecodeStatus::kNoPulse:
+      return "no_pulse";
+    case DecodeStatus::kReverse:
+      return "reverse";
   }
   return "?";
 }
@@ -78,7 +82,7 @@ std::uint64_t DecoderCounters::rejected() const {
     return a.load(std::memory_order_relaxed);
   };
   return r(unknown_id) + r(wrong_length) + r(fd_mismatch) + r(remote) + r(error_frames) +
-         r(duplicate) + r(backward) + r(bad_value);
+         r(duplicate) + r(backward) + r(bad_value) + r(pulse_reverse);
 }
 
 unsigned FrameDecoder::frame_length(const Layout& l) {
@@ -86,6 +90,7 @@ unsigned FrameDecoder::frame_length(const Layout& l) {
   unsigned end = l.start_byte + l.samples_per_frame * sample_size(l.type);
   if (l.sequence_byte) end = std::max(end, *l.sequence_byte + 1);
   if (l.index_byte) end = std::max(end, *l.index_byte + l.index_bits / 8);
+  if (l.pulse_counter_byte) end = std::max(end, *l.pulse_counter_byte + l.pulse_counter_bits / 8);
   return l.fd ? round_up_fd_length(end) : end;
 }
 
@@ -97,6 +102,14 @@ std::optional<std::string> FrameDecoder::validate(const Layout& l) {
   if (l.index_byte && l.sequence_byte) return "use either sequence_byte or index_byte, not both";
   if (l.index_byte && l.index_bits != 16 && l.index_bits != 32)
     return "index_bits must be 16 or 32";
+  if (l.pulse_counter_byte) {
+    if (l.sequence_byte || l.index_byte)
+      return "pulse_counter_byte numbers the pulses itself: no sequence_byte or index_byte";
+    if (l.samples_per_frame != 1)
+      return "a pulse-counter frame carries one sample (the last pulse's sample index)";
+    if (l.pulse_counter_bits != 8 && l.pulse_counter_bits != 16 && l.pulse_counter_bits != 32)
+      return "pulse_counter_bits must be 8, 16 or 32";
+  }
   if (!std::isfinite(l.scale) || l.scale == 0.0) return "scale must be finite and non-zero";
   const unsigned max_len = l.fd ? kMaxFdLength : kMaxClassicLength;
   const unsigned sample_end = l.start_byte + l.samples_per_frame * sample_size(l.type);
@@ -111,9 +124,15 @@ std::optional<std::string> FrameDecoder::validate(const Layout& l) {
   if (l.index_byte && overlaps(*l.index_byte, *l.index_byte + l.index_bits / 8)) {
     return "index field overlaps the samples";
   }
+  if (l.pulse_counter_byte &&
+      overlaps(*l.pulse_counter_byte, *l.pulse_counter_byte + l.pulse_counter_bits / 8)) {
+    return "pulse counter overlaps the sample";
+  }
   unsigned needed = sample_end;
   if (l.sequence_byte) needed = std::max(needed, *l.sequence_byte + 1);
   if (l.index_byte) needed = std::max(needed, *l.index_byte + l.index_bits / 8);
+  if (l.pulse_counter_byte)
+    needed = std::max(needed, *l.pulse_counter_byte + l.pulse_counter_bits / 8);
   if (needed > max_len) return "sequence/index field lies beyond the payload";
   if (l.length != 0) {
     if (l.length < needed)
@@ -141,6 +160,11 @@ FrameDecoder::FrameDecoder(std::vector<Layout> layouts) : layouts_(std::move(lay
   }
   for (const auto& l : layouts_) lengths_.push_back(frame_length(l));
   state_.resize(layouts_.size());
+  for (std::size_t i = 0; i < layouts_.size(); ++i) {
+    if (layouts_[i].pulse_counter_byte) {
+      state_[i].pulses.emplace(static_cast<int>(layouts_[i].pulse_counter_bits));
+    }
+  }
 }
 
 bool FrameDecoder::any_fd() const {
@@ -161,7 +185,10 @@ void FrameDecoder::reset(bool forget_indices) {
     auto& s = state_[i];
     // An index field is absolute on the device: across a reconnect it still measures the gap
     // exactly, so it is kept unless the input itself restarts (a replay loop).
-    if (layouts_[i].index_byte && !forget_indices) continue;
+    if ((layouts_[i].index_byte || layouts_[i].pulse_counter_byte) && !forget_indices) continue;
+    // A replayed pulse counter starts over: its next report is a reference again (the pulse
+    // numbers, the stream's indices, keep increasing).
+    if (s.pulses) s.pulses->reset();
     s.after_reset = s.started;
     s.reject_run = 0;
   }
@@ -174,6 +201,8 @@ Decoded FrameDecoder::place(std::size_t li, const Frame& f, unsigned count) {
   d.stream = l.stream;
   d.count = count;
   d.status = DecodeStatus::kOk;
+
+  if (l.pulse_counter_byte) return place_pulse(li, f);
 
   if (!l.sequence_byte && !l.index_byte) {
     d.first_index = s.next_index;
@@ -236,6 +265,35 @@ Decoded FrameDecoder::place(std::size_t li, const Frame& f, unsigned count) {
   return d;
 }
 
+// Pulse-counter reports (acquisition::PulseCounter): a forward step emits the frame's sample at
+// the pulse number, steps of more than one leave a gap of the unreported pulses (which the tacho
+// decoder puts back by interpolation), repeats and backward steps emit nothing.
+Decoded FrameDecoder::place_pulse(std::size_t li, const Frame& f) {
+  const Layout& l = layouts_[li];
+  State& s = state_[li];
+  acquisition::PulseCounter& pc = *s.pulses;
+  Decoded d;
+  d.stream = l.stream;
+  const std::uint64_t raw =
+      read_uint(&f.data[*l.pulse_counter_byte], l.pulse_counter_bits / 8, l.endian);
+  const std::uint64_t pulses0 = pc.pulses(), reverse0 = pc.reverse(), wraps0 = pc.wraps();
+  const double position = pc.report(raw, 0.0);  // the position itself is the frame's sample
+  if (pc.wraps() != wraps0) bump(counters_.pulse_wraps);
+  if (std::isnan(position)) {
+    d.status = pc.reverse() != reverse0 ? DecodeStatus::kReverse : DecodeStatus::kNoPulse;
+    return d;
+  }
+  d.status = DecodeStatus::kOk;
+  d.count = 1;
+  d.first_index = static_cast<std::int64_t>(pc.pulses());
+  d.lost_samples = static_cast<std::int64_t>(pc.pulses() - pulses0 - 1);
+  d.resync = s.after_reset;
+  s.after_reset = false;
+  s.started = true;
+  s.next_index = d.first_index + 1;
+  return d;
+}
+
 Decoded FrameDecoder::decode(const Frame& f, std::span<double, kMaxSamplesPerFrame> out) {
   Decoded d;
   const auto reject = [&](DecodeStatus st, std::atomic<std::uint64_t>& c) {
@@ -269,6 +327,10 @@ Decoded FrameDecoder::decode(const Frame& f, std::span<double, kMaxSamplesPerFra
       return reject(d.status, counters_.duplicate);
     case DecodeStatus::kBackward:
       return reject(d.status, counters_.backward);
+    case DecodeStatus::kNoPulse:
+      return reject(d.status, counters_.pulse_repeats);
+    case DecodeStatus::kReverse:
+      return reject(d.status, counters_.pulse_reverse);
     default:
       break;
   }

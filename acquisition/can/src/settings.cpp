@@ -23,6 +23,8 @@ Layout to_layout(const LayoutSettings& s, std::uint32_t stream) {
   l.sequence_byte = s.sequence_byte;
   l.index_byte = s.index_byte;
   l.index_bits = s.index_bits;
+  l.pulse_counter_byte = s.pulse_counter_byte;
+  l.pulse_counter_bits = s.pulse_counter_bits;
   return l;
 }
 
@@ -81,7 +83,13 @@ const config::Schema<LayoutSettings>& LayoutSettings::schema() {
         .field("index_byte", &LayoutSettings::index_byte,
                {.doc = "Offset of an unsigned field holding the first sample's index.", .max = 62})
         .field("index_bits", &LayoutSettings::index_bits,
-               {.doc = "Width of the index field: 16 or 32 bits."});
+               {.doc = "Width of the index field: 16 or 32 bits."})
+        .field("pulse_counter_byte", &LayoutSettings::pulse_counter_byte,
+               {.doc = "Tacho pulse counter (unsigned) at this offset: the one sample is the sample "
+                       "index of its last increment (docs/orders.md).",
+                .max = 63})
+        .field("pulse_counter_bits", &LayoutSettings::pulse_counter_bits,
+               {.doc = "Width of the pulse counter: 8, 16 or 32 bits."});
     return sc;
   }();
   return s;

@@ -73,13 +73,17 @@ class CanMetrics {
         {"unknown_id", &d.unknown_id},   {"wrong_length", &d.wrong_length},
         {"fd_mismatch", &d.fd_mismatch}, {"remote", &d.remote},
         {"duplicate", &d.duplicate},     {"backward", &d.backward},
-        {"bad_value", &d.bad_value}};
+        {"bad_value", &d.bad_value},     {"reverse", &d.pulse_reverse}};
     for (const auto& [why, a] : reasons) link(rf, rf_help, *a, {"reason", why});
     link("vibfuse_source_can_decoded_frames_total", "Frames decoded into samples.", d.ok);
     link("vibfuse_source_can_lost_frames_total",
          "Frames missing according to the senders' sequence counters.", d.lost_frames);
     link("vibfuse_source_can_resyncs_total", "Sender counter restarts accepted (resynchronised).",
          d.resyncs);
+    link("vibfuse_source_can_pulse_repeats_total",
+         "Pulse-counter frames with the counter unchanged (no new pulse).", d.pulse_repeats);
+    link("vibfuse_source_can_pulse_counter_wraps_total",
+         "Pulse-counter wraps at 2^pulse_counter_bits.", d.pulse_wraps);
   }
   /// Declares one more counter with the input labels (plus `extra` when given).
   void link(const char* name, const char* help, const std::atomic<std::uint64_t>& from,

@@ -1,5 +1,7 @@
 #include "vibfuse/acquisition/modbus/modbus_source.hpp"
 
+#include "vibfuse/acquisition/pulse_counter.hpp"
+
 #include <modbus.h>
 #include <spdlog/spdlog.h>
 
@@ -10,6 +12,8 @@
 #include <condition_variable>
 #include <limits>
 #include <mutex>
+#include <optional>
+#include <span>
 #include <stdexcept>
 
 namespace vibfuse::acquisition::modbus {
@@ -58,6 +62,7 @@ struct StreamState {
   std::vector<double> values;
   std::unique_ptr<bool[]> valid;
   BlockCounterTracker tracker{16, 1};
+  std::optional<PulseCounter> pulses;  // block counts: pulses
   Clock::duration period{};
   Clock::time_point t0{};
   Clock::time_point next_due{};
@@ -124,6 +129,11 @@ struct ModbusMetrics {
     c("vibfuse_source_modbus_torn_reads_total",
       "Block mode: split reads discarded because the counter moved.", mc.torn_reads);
     c("vibfuse_source_modbus_samples_total", "Samples written to the streams.", mc.samples);
+    c("vibfuse_source_modbus_pulse_reverse_total",
+      "Pulse counters (block counts: pulses) that stepped backwards: reports dropped.",
+      mc.pulse_reverse);
+    c("vibfuse_source_modbus_pulse_counter_wraps_total",
+      "Pulse counters (block counts: pulses) that wrapped.", mc.pulse_wraps);
     c("vibfuse_source_modbus_reconnects_total", "Connections re-established after a loss.",
       sc.reconnects);
   }
@@ -309,6 +319,7 @@ struct ModbusSource::Impl {
       bump(sc.bad_input);
       return ReadResult::bad_frame;
     }
+    if (p.pulse_counter) return pulse_report(st, *counter, regs, t_start);
     const double rate = st.writer->binding().nominal_rate_hz;
     const double expected =
         st.have_last_read && rate > 0
@@ -358,6 +369,30 @@ struct ModbusSource::Impl {
     return ReadResult::ok;
   }
 
+  /// A pulse-counter report (block counts: pulses): a forward step writes the sample index of
+  /// the counter's last increment at the pulse number (skipped pulses leave a gap, which the tacho
+  /// decoder fills by interpolation); a repeat or a backward step writes nothing.
+  ReadResult pulse_report(StreamState& st, double counter, std::span<const std::uint16_t> regs,
+                          Clock::time_point t_start) {
+    const StreamPlan& p = *st.plan;
+    double position = 0.0;
+    if (decode(p.format, regs.subspan(p.samples_offset), position) != DecodeStatus::ok) {
+      // The counter is not taken either: the next good report covers this pulse (a gap).
+      bump(mc.rejected_values);
+      return ReadResult::ok;
+    }
+    PulseCounter& pc = *st.pulses;
+    const std::uint64_t reverse0 = pc.reverse(), wraps0 = pc.wraps(), repeats0 = pc.repeats();
+    const double out = pc.report(static_cast<std::uint64_t>(counter), position);
+    if (pc.wraps() != wraps0) bump(mc.pulse_wraps);
+    if (pc.reverse() != reverse0) bump(mc.pulse_reverse);
+    if (pc.repeats() != repeats0) bump(mc.repeated_reads);
+    if (std::isnan(out)) return ReadResult::ok;
+    emit(st, static_cast<std::int64_t>(pc.pulses()), std::span<const double>(&out, 1),
+         mono_ns(t_start), 0);
+    return ReadResult::ok;
+  }
+
   /// Brings a stream's schedule back to the present after an outage or a slow poll.
   static void realign(StreamState& st, Clock::time_point now) {
     if (st.plan->block_mode) {
@@ -389,7 +424,8 @@ struct ModbusSource::Impl {
       bool behind = false;
       for (const auto& st : states) {
         const double rate = st.writer->binding().nominal_rate_hz;
-        if (rate <= 0) continue;
+        // A pulse counter's rate is the clock its positions count, not a pulse rate.
+        if (rate <= 0 || st.plan->pulse_counter) continue;
         const double expected = rate * elapsed;
         const double per_poll = st.plan->block_mode ? rate * st.plan->poll_period_s : 1.0;
         const auto lost = static_cast<double>(st.window_lost);
@@ -495,6 +531,7 @@ void ModbusSource::run(SourceContext& ctx) {
     st.values.assign(plans_[i].block_samples, 0.0);
     st.valid = std::make_unique<bool[]>(plans_[i].block_samples);
     st.tracker = BlockCounterTracker(plans_[i].counter_bits, plans_[i].block_samples);
+    if (plans_[i].pulse_counter) st.pulses.emplace(static_cast<int>(plans_[i].counter_bits));
     st.period = seconds(plans_[i].poll_period_s);
     st.t0 = now;
     st.next_due = now;

@@ -34,7 +34,18 @@ const config::Schema<BlockSettings>& BlockSettings::schema() {
                        "at the stream's `address`).",
                 .required = true,
                 .min = 1,
-                .max = 32768});
+                .max = 32768})
+        .field("counts", &BlockSettings::counts,
+               {.doc = "What the counter counts: `samples`, or `pulses` (a tacho's pulse counter; "
+                       "the one sample is the sample index of its last increment, docs/orders.md).",
+                .choices = {"samples", "pulses"}})
+        .check([](const BlockSettings& v, const YAML::Node& map, const config::Context& c) {
+          if (v.counts == "pulses" && v.samples != 1) {
+            c.child("samples").error(map["samples"],
+                                     "must be 1 with counts: pulses (the last pulse's sample "
+                                     "index)");
+          }
+        });
     return b;
   }();
   return s;
@@ -214,6 +225,7 @@ std::vector<StreamPlan> compile_plans(const ModbusSettings& s) {
       p.requests = split_reads(p.function, addr, words, max_req, words);
     } else {
       p.block_mode = true;
+      p.pulse_counter = st.block->counts == "pulses";
       p.block_samples = static_cast<std::uint32_t>(st.block->samples);
       p.counter_bits = st.block->counter_type == "uint32" ? 32 : 16;
       p.counter_format.type = p.counter_bits == 32 ? DataType::uint32 : DataType::uint16;

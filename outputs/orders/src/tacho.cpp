@@ -184,30 +184,4 @@ TachoState TachoDecoder::check(double now) {
   return state_;
 }
 
-PulseCounter::PulseCounter(int bits) {
-  if (bits < 2 || bits > 64) throw std::invalid_argument("pulse counter: bits must be in [2, 64]");
-  mask_ = bits == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << bits) - 1;
-}
-
-double PulseCounter::report(std::uint64_t counter, double sample_index) {
-  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-  counter &= mask_;
-  if (!has_last_) {
-    has_last_ = true;
-    last_ = counter;
-    return kNaN;
-  }
-  const std::uint64_t delta = (counter - last_) & mask_;
-  if (delta == 0) return kNaN;
-  if (delta > mask_ / 2) {  // more than half the range forward = a step backwards
-    ++reverse_;
-    last_ = counter;
-    return kNaN;
-  }
-  if (counter < last_) ++wraps_;
-  skipped_ += delta - 1;
-  last_ = counter;
-  return sample_index;
-}
-
 }  // namespace vibfuse::orders

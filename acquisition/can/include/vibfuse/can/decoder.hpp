@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "vibfuse/acquisition/pulse_counter.hpp"
 #include "vibfuse/can/frame.hpp"
 
 namespace vibfuse::can {
@@ -53,6 +54,11 @@ struct Layout {
   std::optional<unsigned> sequence_byte;  ///< byte holding a frame counter (mod 256)
   std::optional<unsigned> index_byte;     ///< offset of the first sample's index (unsigned)
   unsigned index_bits = 32;               ///< width of the index field: 16 or 32 bits
+  /// Offset of a tacho's pulse counter (unsigned, wrapping at 2^pulse_counter_bits): the frame's
+  /// one sample is then the sample index of the counter's last increment, emitted only when the
+  /// counter stepped forward, at the pulse number as its stream index (docs/orders.md).
+  std::optional<unsigned> pulse_counter_byte;
+  unsigned pulse_counter_bits = 16;  ///< width of the pulse counter: 8, 16 or 32 bits
 };
 
 /// What happened to one frame.
@@ -66,6 +72,8 @@ enum class DecodeStatus : std::uint8_t {
   kDuplicate,    ///< same sequence number / index as the previous frame
   kBackward,     ///< sequence number / index went backwards
   kBadValue,     ///< a float32 sample was NaN or infinite
+  kNoPulse,      ///< pulse counter unchanged (or the first report, the reference): no new pulse
+  kReverse,      ///< pulse counter stepped backwards (reverse rotation, device reset): dropped
 };
 
 /// Human-readable name of a status (for logs and metric labels).
@@ -95,7 +103,11 @@ struct DecoderCounters {
   std::atomic<std::uint64_t> lost_frames{0};  ///< frames skipped by the sender's counter
   std::atomic<std::uint64_t> lost_samples{0};
   std::atomic<std::uint64_t> resyncs{0};  ///< counter restarts accepted
-  /// Frames skipped for any reason (everything but ok).
+  std::atomic<std::uint64_t> pulse_repeats{0};  ///< pulse-counter reports with no new pulse
+  std::atomic<std::uint64_t> pulse_reverse{0};  ///< pulse counter stepped backwards (rejected)
+  std::atomic<std::uint64_t> pulse_wraps{0};    ///< pulse counter wraps at 2^pulse_counter_bits
+  /// Frames skipped for any reason (everything but ok and pulse-counter repeats, which are the
+  /// normal report of a shaft slower than the report rate).
   [[nodiscard]] std::uint64_t rejected() const;
 };
 
@@ -134,9 +146,11 @@ class FrameDecoder {
     std::int64_t next_index = 0;  // stream index the next in-order frame starts at
     unsigned reject_run = 0;      // consecutive consistent backward frames
     std::uint64_t reject_last = 0;
+    std::optional<acquisition::PulseCounter> pulses;  // pulse_counter_byte layouts
   };
   [[nodiscard]] int find(const Frame& f) const;
   Decoded place(std::size_t li, const Frame& f, unsigned count);
+  Decoded place_pulse(std::size_t li, const Frame& f);
 
   std::vector<Layout> layouts_;  // sorted by (extended, id)
   std::vector<unsigned> lengths_;

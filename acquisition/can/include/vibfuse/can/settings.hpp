@@ -28,6 +28,8 @@ struct LayoutSettings {
   std::optional<std::uint32_t> sequence_byte;
   std::optional<std::uint32_t> index_byte;
   std::uint32_t index_bits = 32;
+  std::optional<std::uint32_t> pulse_counter_byte;
+  std::uint32_t pulse_counter_bits = 16;
   static const config::Schema<LayoutSettings>& schema();
 };
 

@@ -8,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "vibfuse/acquisition/pulse_counter.hpp"
 #include "vibfuse/config/schema.hpp"
 
 namespace vibfuse::orders {
@@ -115,27 +116,8 @@ class TachoDecoder {
   TachoCounters counters_;
 };
 
-/// Turns a DAQ's pulse counter into pulse positions: the device reports (counter, sample index
-/// of the counter's last increment) and the counter wraps at 2^bits. A forward step of d > 1
-/// means d - 1 pulses whose times were not reported; only the reported one is emitted and the
-/// TachoDecoder then puts the others back by interpolation. Not thread-safe: one owner thread.
-class PulseCounter {
- public:
-  /// bits in [2, 64]; throws std::invalid_argument otherwise.
-  explicit PulseCounter(int bits);
-  /// One report. Returns the position to feed the decoder, or NaN when there is none: a repeat
-  /// (no new pulse), the first report (the reference), or a backwards step (counted in
-  /// reverse(): the counter decremented, e.g. reverse rotation or a device reset).
-  double report(std::uint64_t counter, double sample_index);
-  [[nodiscard]] std::uint64_t wraps() const { return wraps_; }
-  [[nodiscard]] std::uint64_t reverse() const { return reverse_; }
-  [[nodiscard]] std::uint64_t skipped() const { return skipped_; }  ///< unreported pulses
-
- private:
-  std::uint64_t mask_;
-  std::uint64_t last_ = 0;
-  bool has_last_ = false;
-  std::uint64_t wraps_ = 0, reverse_ = 0, skipped_ = 0;
-};
+/// The DAQ pulse-counter format (acquisition/include/vibfuse/acquisition/pulse_counter.hpp): the
+/// sources use it, so it lives with them.
+using acquisition::PulseCounter;
 
 }  // namespace vibfuse::orders

@@ -34,6 +34,8 @@ struct ModbusCounters {
   std::atomic<std::uint64_t> device_restarts{0};  ///< block mode: counter went backwards
   std::atomic<std::uint64_t> torn_reads{0};       ///< block mode: counter moved during a split read
   std::atomic<std::uint64_t> samples{0};          ///< samples written to streams
+  std::atomic<std::uint64_t> pulse_reverse{0};    ///< counts: pulses: counter stepped backwards
+  std::atomic<std::uint64_t> pulse_wraps{0};      ///< counts: pulses: counter wraps
 };
 
 /// One Modbus device. Thread-safety: run() and the destructor on the host's thread; counters()

@@ -20,6 +20,9 @@ struct BlockSettings {
   std::string counter_type = "uint16";  ///< uint16 or uint32 (wraps at 2^16 / 2^32)
   std::string counter_order = "ABCD";   ///< word/byte order of a uint32 counter
   int samples = 0;                      ///< samples in the window (oldest first)
+  /// What the counter counts: `samples` (a sample window), or `pulses`: a tacho's pulse counter,
+  /// the one-sample window holding the sample index of its last increment (docs/orders.md).
+  std::string counts = "samples";
   static const config::Schema<BlockSettings>& schema();
 };
 
@@ -85,6 +88,9 @@ struct StreamPlan {
   RegisterFormat format;
   double poll_period_s = 0.1;
   bool block_mode = false;
+  /// Block mode with `counts: pulses`: (pulse counter, sample index of its last increment)
+  /// reports, decoded by acquisition::PulseCounter into pulse positions.
+  bool pulse_counter = false;
   RegisterFormat counter_format;  ///< block mode: counter type/order (no scaling)
   unsigned counter_bits = 16;
   std::uint32_t block_samples = 1;   ///< samples per read (1 in plain mode)
