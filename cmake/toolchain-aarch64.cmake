@@ -28,6 +28,9 @@ set(CMAKE_C_COMPILER aarch64-linux-gnu-gcc)
 set(CMAKE_CXX_COMPILER aarch64-linux-gnu-g++)
 set(CMAKE_SYSROOT "${VIBFUSE_ARM64_SYSROOT}")
 set(CMAKE_LIBRARY_ARCHITECTURE aarch64-linux-gnu)
+# GCC's aarch64 note that passing std::pair<double, double> changed in GCC 10.1 concerns linking
+# with objects of older compilers; everything here is built by one GCC 12.
+set(CMAKE_CXX_FLAGS_INIT "-Wno-psabi")
 
 # find_* search the sysroot only (CMAKE_SYSROOT is the find root); programs the build machine.
 set(CMAKE_FIND_ROOT_PATH "${VIBFUSE_ARM64_SYSROOT}")

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The CI checks that need builds of their own, after `make test`: ThreadSanitizer on the
 # concurrent code, the whole suite under ASan + UBSan, bounded libFuzzer runs with corpus replay,
-# clang-format conformance.
+# clang-format conformance, the container image, the arm64 cross build under qemu-user.
 # Each step is a script of its own so a developer can run one alone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,4 +22,7 @@ step "clang-format" tools/check-format.sh
 [ -x tools/ci-asan.sh ] && step "address + undefined-behaviour sanitizers" tools/ci-asan.sh
 [ -x tools/ci-fuzz.sh ] && step "fuzzing" tools/ci-fuzz.sh
 [ -x tools/ci-container.sh ] && step "container image" tools/ci-container.sh
+# arm64: the sysroot, the cross build, the .deb in an arm64 root, the unit and component tests
+# under qemu-user (docs/arm64.md); budgeted at 12 minutes, bounded at 15.
+[ -x tools/ci-arm64.sh ] && step "arm64 cross build" timeout --kill-after=10 900 tools/ci-arm64.sh
 exit 0

@@ -288,6 +288,45 @@ streams:
   EXPECT_FALSE(plans[1].verify_counter);
 }
 
+// A tacho pulse counter (docs/orders.md): counter and the sample index of its last increment in
+// one read, flagged for the PulseCounter path; a window of more than one sample is refused.
+TEST(ModbusSettings, PulseCounterBlockIsOneReadOfCounterAndIndex) {
+  Diagnostics d;
+  const auto s = parse(R"(
+transport: tcp
+host: 127.0.0.1
+streams:
+  - {name: kp, address: 5001, type: uint32,
+     block: {counter_address: 5000, counter_type: uint16, samples: 1, counts: pulses}}
+  - {name: kt, address: 5102, type: uint32, block: {counter_address: 5100, counter_type: uint32, samples: 8}}
+)",
+                       d);
+  ASSERT_TRUE(s) << d.to_string();
+  const auto plans = mb::compile_plans(*s);
+  ASSERT_EQ(plans.size(), 2U);
+  EXPECT_TRUE(plans[0].pulse_counter);
+  EXPECT_TRUE(plans[0].block_mode);
+  ASSERT_EQ(plans[0].requests.size(), 1U);
+  EXPECT_EQ(plans[0].requests[0].address, 5000);
+  EXPECT_EQ(plans[0].requests[0].count, 3);
+  EXPECT_EQ(plans[0].counter_offset, 0U);
+  EXPECT_EQ(plans[0].samples_offset, 1U);
+  EXPECT_EQ(plans[0].counter_bits, 16U);
+  EXPECT_FALSE(plans[1].pulse_counter);  // a pulse-time block counts samples (pulses) as usual
+
+  Diagnostics d2;
+  EXPECT_FALSE(parse(R"(
+transport: tcp
+host: 127.0.0.1
+streams:
+  - {name: kp, address: 5001, type: uint32,
+     block: {counter_address: 5000, samples: 4, counts: pulses}}
+)",
+                     d2));
+  EXPECT_TRUE(has_error(d2, "settings.streams[0].block.samples", "must be 1 with counts: pulses"))
+      << d2.to_string();
+}
+
 TEST(ModbusSettings, RejectsUnknownKeysAndTransportMismatch) {
   Diagnostics d;
   EXPECT_FALSE(parse(R"(
