@@ -19,10 +19,20 @@ void TachoLink::poll() {
   if (queue_ == nullptr) return;
   while (acquisition::SampleBlock* b = queue_->pop()) {
     // A restarted source may have restarted its clock: no interval across it means anything.
-    if ((b->flags & acquisition::kBlockRestart) != 0) decoder_.reset();
+    if ((b->flags & acquisition::kBlockRestart) != 0) {
+      decoder_.reset();
+      has_index_ = false;
+    }
     const std::uint32_t n = std::min(b->count, acquisition::kBlockCapacity);
     for (std::uint32_t i = 0; i < n; ++i) {
-      const std::size_t m = decoder_.push(b->samples[i], scratch_);
+      // Pulse streams number their pulses (docs/orders.md): an index step > 1 is pulses the
+      // source knows it did not time.
+      const std::int64_t index = b->first_index + i;
+      const std::uint64_t step =
+          has_index_ && index > last_index_ ? static_cast<std::uint64_t>(index - last_index_) : 0;
+      last_index_ = index;
+      has_index_ = true;
+      const std::size_t m = decoder_.push(b->samples[i], scratch_, step);
       for (std::size_t j = 0; j < m; ++j) ring_[(total_++) % kRing] = scratch_[j];
     }
     queue_->recycle(b);

@@ -249,9 +249,11 @@ TEST(MineLoads, BaselinePerStateAndAnAlarmOnlyWhereTheFaultGrew) {
       // ISO 20816-1 from the configured zone boundaries (B/C 2.8, C/D 4.5 mm/s): alert =
       // baseline + 0.7, capped at 3.5; danger 4.5. The levels in effect are the current state's.
       const double base = m.state_name() == "full_load" ? full.median() : half.median();
-      ASSERT_NE(m.levels(alarm), nullptr);
-      EXPECT_DOUBLE_EQ(m.levels(alarm)->alert, std::min(base + 0.25 * 2.8, 1.25 * 2.8));
-      EXPECT_DOUBLE_EQ(*m.levels(alarm)->danger, 4.5);
+      // One lookup, checked once: GCC's aarch64 build sees the second call as possibly null.
+      const auto* levels = m.levels(alarm);
+      ASSERT_NE(levels, nullptr);
+      EXPECT_DOUBLE_EQ(levels->alert, std::min(base + 0.25 * 2.8, 1.25 * 2.8));
+      EXPECT_DOUBLE_EQ(*levels->danger, 4.5);
     }
   }
   ASSERT_TRUE(checked_levels);

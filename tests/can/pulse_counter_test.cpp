@@ -124,8 +124,7 @@ namespace {
 struct Chain {
   vibfuse::orders::TachoDecoder tacho;
   std::uint64_t pulses_out = 0;
-  std::uint64_t gaps = 0;           // pulses the counter stepped over (unreported)
-  std::uint64_t fillable_gaps = 0;  // of those, the ones after the decoder's first interval
+  std::uint64_t gaps = 0;  // pulses the counter stepped over (unreported)
 };
 
 void run_counter_chain(Chain& ch, double hz, double report_s, double seconds, unsigned bits) {
@@ -135,6 +134,7 @@ void run_counter_chain(Chain& ch, double hz, double report_s, double seconds, un
   std::vector<vibfuse::orders::Pulse> out(ch.tacho.max_emit());
   const double period = fs / hz;
   const auto reports = static_cast<int>(seconds / report_s);
+  std::int64_t last_index = -1;
   for (int r = 0; r < reports; ++r) {
     const double now = r * report_s * fs;
     const auto count = static_cast<std::uint64_t>(std::floor(now / period));  // pulses so far
@@ -142,11 +142,11 @@ void run_counter_chain(Chain& ch, double hz, double report_s, double seconds, un
     const auto d = dec.decode(counter_frame(0x302, count + 40000, bits, last), o.v);
     if (d.status == DecodeStatus::kOk) {
       ch.gaps += static_cast<std::uint64_t>(d.lost_samples);
-      // The tacho decoder can only fill a gap once it knows an interval (two pulses).
-      if (ch.tacho.counters().accepted >= 2) {
-        ch.fillable_gaps += static_cast<std::uint64_t>(d.lost_samples);
-      }
-      ch.pulses_out += ch.tacho.push(o.v[0], out);
+      // The daemon's TachoLink passes the stream index step: the pulses the counter skipped.
+      const std::uint64_t step =
+          last_index >= 0 ? static_cast<std::uint64_t>(d.first_index - last_index) : 0;
+      last_index = d.first_index;
+      ch.pulses_out += ch.tacho.push(o.v[0], out, step);
     }
     ch.tacho.check(now);
   }
@@ -172,8 +172,9 @@ TEST(CanPulseCounter, FastShaftReportedRarelyIsInterpolated) {
   EXPECT_EQ(ch.tacho.state(), vibfuse::orders::TachoState::ok);
   EXPECT_NEAR(ch.tacho.speed_hz(), 150.0, 150.0 * 0.005);
   EXPECT_GT(ch.gaps, 0U);
-  EXPECT_EQ(ch.tacho.counters().interpolated, ch.fillable_gaps);
-  EXPECT_LE(ch.gaps - ch.fillable_gaps, 1U);
+  // Every skipped pulse is put back, the first ones too (the step is known, no interval needed).
+  EXPECT_EQ(ch.tacho.counters().interpolated, ch.gaps);
+  EXPECT_EQ(ch.pulses_out, ch.tacho.counters().accepted);
   EXPECT_EQ(ch.tacho.counters().restarts, 0U);
 }
 
@@ -191,7 +192,7 @@ TEST(CanPulseTimes, Int32TimesWithIndexByteAcrossThe32BitWrap) {
   vibfuse::orders::TachoDecoder tacho(ts, 25600.0);
   std::vector<vibfuse::orders::Pulse> out(tacho.max_emit());
   Out o;
-  const double period = 25600.0 / 20.0;  // 20 Hz shaft
+  const double period = 25600.0 / 20.0;          // 20 Hz shaft
   const double t0 = 4294967296.0 - 40 * period;  // two seconds before the wrap
   std::uint64_t emitted = 0;
   for (std::uint64_t k = 0; k < 200; ++k) {

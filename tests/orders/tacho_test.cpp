@@ -174,6 +174,29 @@ TEST(Tacho, WrappingPositionCounterIsUnwrapped) {
   EXPECT_DOUBLE_EQ(d.speed_hz(), 10.0);
 }
 
+// A source that numbers its pulses (a DAQ pulse counter) tells the decoder how many it skipped:
+// they are put back evenly even before the decoder has an interval of its own.
+TEST(Tacho, KnownPulseStepInterpolatesFromTheSecondPulse) {
+  TachoDecoder d({}, 1000.0);
+  std::vector<Pulse> out(d.max_emit());
+  EXPECT_EQ(d.push(100.0, out, 0), 1U);
+  ASSERT_EQ(d.push(400.0, out, 3), 3U);  // pulses 2 and 3 were not timed
+  EXPECT_DOUBLE_EQ(out[0].position, 200.0);
+  EXPECT_DOUBLE_EQ(out[1].position, 300.0);
+  EXPECT_DOUBLE_EQ(out[2].position, 400.0);
+  EXPECT_EQ(out[2].seq, 3U);
+  EXPECT_EQ(d.push(500.0, out, 1), 1U);
+  EXPECT_EQ(d.counters().interpolated, 2U);
+  EXPECT_EQ(d.counters().jitter, 0U);
+  // Without the step the same positions read as a first interval of 300 samples, and the
+  // 100-sample one after it as a double pulse.
+  TachoDecoder g({}, 1000.0);
+  EXPECT_EQ(g.push(100.0, out), 1U);
+  EXPECT_EQ(g.push(400.0, out), 1U);
+  EXPECT_EQ(g.push(500.0, out), 0U);
+  EXPECT_EQ(g.counters().double_pulses, 1U);
+}
+
 TEST(PulseCounter, WrapAndReverseSteps) {
   PulseCounter c(16);
   EXPECT_TRUE(std::isnan(c.report(65533, 0.0)));  // reference

@@ -47,8 +47,8 @@ class CandumpSource final : public acquisition::SourcePlugin {
       sc->connected.store(rcount.active.load(std::memory_order_relaxed));
       sc->errors.store(load(d.error_frames), std::memory_order_relaxed);
       sc->bad_input.store(load(rcount.malformed) + load(d.unknown_id) + load(d.wrong_length) +
-                              load(d.fd_mismatch) + load(d.duplicate) + load(d.backward) + load(d.pulse_reverse) +
-                              load(d.bad_value),
+                              load(d.fd_mismatch) + load(d.duplicate) + load(d.backward) +
+                              load(d.pulse_reverse) + load(d.bad_value),
                           std::memory_order_relaxed);
       sc->gaps.store(load(d.lost_samples), std::memory_order_relaxed);
     });

@@ -70,8 +70,8 @@ class SocketcanSource final : public acquisition::SourcePlugin {
       sc->errors.store(load(d.error_frames) + load(rcount.read_errors) + load(rcount.open_failures),
                        std::memory_order_relaxed);
       sc->bad_input.store(load(d.unknown_id) + load(d.wrong_length) + load(d.fd_mismatch) +
-                              load(d.duplicate) + load(d.backward) + load(d.pulse_reverse) + load(d.bad_value) +
-                              load(rcount.truncated),
+                              load(d.duplicate) + load(d.backward) + load(d.pulse_reverse) +
+                              load(d.bad_value) + load(rcount.truncated),
                           std::memory_order_relaxed);
       sc->gaps.store(load(d.lost_samples), std::memory_order_relaxed);
     });

@@ -84,10 +84,11 @@ const config::Schema<LayoutSettings>& LayoutSettings::schema() {
                {.doc = "Offset of an unsigned field holding the first sample's index.", .max = 62})
         .field("index_bits", &LayoutSettings::index_bits,
                {.doc = "Width of the index field: 16 or 32 bits."})
-        .field("pulse_counter_byte", &LayoutSettings::pulse_counter_byte,
-               {.doc = "Tacho pulse counter (unsigned) at this offset: the one sample is the sample "
-                       "index of its last increment (docs/orders.md).",
-                .max = 63})
+        .field(
+            "pulse_counter_byte", &LayoutSettings::pulse_counter_byte,
+            {.doc = "Tacho pulse counter (unsigned) at this offset: the one sample is the sample "
+                    "index of its last increment (docs/orders.md).",
+             .max = 63})
         .field("pulse_counter_bits", &LayoutSettings::pulse_counter_bits,
                {.doc = "Width of the pulse counter: 8, 16 or 32 bits."});
     return sc;

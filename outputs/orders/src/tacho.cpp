@@ -95,7 +95,7 @@ void TachoDecoder::accept(double position, std::span<Pulse> out, std::size_t& n)
   if (hist_count_ >= 2) state_ = TachoState::ok;
 }
 
-std::size_t TachoDecoder::push(double position, std::span<Pulse> out) {
+std::size_t TachoDecoder::push(double position, std::span<Pulse> out, std::uint64_t pulse_step) {
   ++counters_.raw;
   std::size_t n = 0;
   if (out.size() < max_emit()) throw std::invalid_argument("tacho: output span too small");
@@ -126,6 +126,17 @@ std::size_t TachoDecoder::push(double position, std::span<Pulse> out) {
     return n;
   }
   const double d = position - last_;
+  if (pulse_step > 1 && pulse_step - 1 <= static_cast<std::uint64_t>(cfg_.max_missing)) {
+    // The source numbered the pulses it did not time: put exactly those back.
+    const double start = last_;
+    const auto k = static_cast<double>(pulse_step);
+    for (std::uint64_t j = 1; j < pulse_step; ++j) {
+      accept(start + d * static_cast<double>(j) / k, out, n);
+      ++counters_.interpolated;
+    }
+    accept(position, out, n);
+    return n;
+  }
   const double e = expected_interval();
   if (e <= 0) {  // second pulse ever: nothing to compare with yet
     accept(position, out, n);

@@ -19,7 +19,8 @@ class PulseCounter {
  public:
   /// bits in [2, 64]; throws std::invalid_argument otherwise.
   explicit PulseCounter(int bits) {
-    if (bits < 2 || bits > 64) throw std::invalid_argument("pulse counter: bits must be in [2, 64]");
+    if (bits < 2 || bits > 64)
+      throw std::invalid_argument("pulse counter: bits must be in [2, 64]");
     mask_ = bits == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << bits) - 1;
   }
 

@@ -56,6 +56,8 @@ class TachoLink {
   acquisition::StreamQueue* queue_;
   std::vector<orders::Pulse> ring_;
   std::vector<orders::Pulse> scratch_;
+  std::int64_t last_index_ = 0;  // stream index of the previous pulse position
+  bool has_index_ = false;
   std::uint64_t total_ = 0;  // pulses appended so far
   std::shared_ptr<TachoStatus> status_ = std::make_shared<TachoStatus>();
 };

@@ -102,7 +102,7 @@ struct DecoderCounters {
   std::atomic<std::uint64_t> bad_value{0};
   std::atomic<std::uint64_t> lost_frames{0};  ///< frames skipped by the sender's counter
   std::atomic<std::uint64_t> lost_samples{0};
-  std::atomic<std::uint64_t> resyncs{0};  ///< counter restarts accepted
+  std::atomic<std::uint64_t> resyncs{0};        ///< counter restarts accepted
   std::atomic<std::uint64_t> pulse_repeats{0};  ///< pulse-counter reports with no new pulse
   std::atomic<std::uint64_t> pulse_reverse{0};  ///< pulse counter stepped backwards (rejected)
   std::atomic<std::uint64_t> pulse_wraps{0};    ///< pulse counter wraps at 2^pulse_counter_bits

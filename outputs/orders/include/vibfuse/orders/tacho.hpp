@@ -76,8 +76,11 @@ class TachoDecoder {
 
   /// Feeds one raw pulse position (fractional sample index). Writes the validated pulses it
   /// yields (0, 1, or interpolated ones then itself) to `out` (size >= max_emit()) and returns
-  /// how many.
-  std::size_t push(double position, std::span<Pulse> out);
+  /// how many. `pulse_step`: how many pulses on from the previous position the source numbers
+  /// this one (its stream index step: a DAQ pulse counter that skipped pulses says so), 0 when
+  /// unknown; a known step > 1 puts the skipped pulses back without guessing from the interval,
+  /// which also works before the decoder has an interval of its own.
+  std::size_t push(double position, std::span<Pulse> out, std::uint64_t pulse_step = 0);
   /// Advances the decoder's clock to sample index `now` (the end of the newest signal): a tacho
   /// silent for timeout_s turns lost, and the speed of a slowing shaft is bounded by the time
   /// since its last pulse (so a coast-down to standstill reads down towards 0, never NaN).
