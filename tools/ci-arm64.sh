@@ -29,14 +29,21 @@ check_depends() {
   local deb=$1 tmp depends lib path pkg bad=0
   tmp=$(mktemp -d)
   dpkg-deb -x "$deb" "$tmp"
-  depends=$(dpkg-deb -f "$deb" Depends)
+  # One package name a line: "a (>= 1), b | c" -> a, b, c.
+  depends=$(dpkg-deb -f "$deb" Depends | tr ',|' '\n\n' | sed 's/^ *//; s/[ (].*//')
   for lib in $(aarch64-linux-gnu-readelf -d "$tmp/usr/bin/vibfused" | sed -n 's/.*(NEEDED).*\[\(.*\)\]/\1/p'); do
-    path=$(cd "$sysroot" && find usr/lib/aarch64-linux-gnu lib/aarch64-linux-gnu -maxdepth 1 -name "$lib" 2>/dev/null | head -1)
-    pkg=$(dpkg-query --admindir="$sysroot/var/lib/dpkg" -S "/$path" 2>/dev/null | cut -d: -f1 | head -1)
+    path=$(cd "$sysroot" && find usr/lib/aarch64-linux-gnu -maxdepth 1 -name "$lib" | head -1)
+    # Merged /usr: dpkg knows some libraries (libc6's) by their /lib path.
+    pkg=""
+    if [ -n "$path" ]; then
+      pkg=$( (dpkg-query --admindir="$sysroot/var/lib/dpkg" -S "/$path" ||
+        dpkg-query --admindir="$sysroot/var/lib/dpkg" -S "/${path#usr/}") 2>/dev/null |
+        cut -d: -f1 | head -1 || true)
+    fi
     if [ -z "$path" ] || [ -z "$pkg" ]; then
       echo "ci-arm64: $lib (NEEDED by vibfused) is in no package of the arm64 root" >&2
       bad=1
-    elif ! grep -qE "(^|, )$pkg( |,|$)" <<<"$depends"; then
+    elif ! grep -qxF "$pkg" <<<"$depends"; then
       echo "ci-arm64: $lib comes from $pkg, which the package's Depends does not name" >&2
       bad=1
     else

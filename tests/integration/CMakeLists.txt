@@ -72,7 +72,7 @@ set_tests_properties(integration.orders.run_up_bode_and_lost_tacho PROPERTIES TI
 
 # Tacho pulse streams from a Modbus DAQ (pulse counter and pulse-time block) against the pymodbus
 # peer (tests/integration/tacho_modbus_test.py, docs/orders.md).
-foreach(t pulse_counter_wrap_skip_and_reverse pulse_time_block)
+foreach(t pulse_counter_wrap_repeat_and_reverse pulse_time_block)
   add_test(NAME integration.tacho_modbus.${t}
            COMMAND ${VIBFUSE_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tacho_modbus_test.py
                    $<TARGET_FILE:vibfused> TachoModbusTest.test_${t})

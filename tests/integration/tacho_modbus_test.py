@@ -5,9 +5,11 @@ encoder) serves a 10 Hz keyphasor on the same 200 Hz sample clock as its vibrati
 two formats the modbus source reads:
 
 * the pulse counter (block counts: pulses): a uint16 counter, started near 65535 so that it wraps
-  during the run, with the sample index of its last increment; polled every 0.15 s (1.5 pulses a
-  poll, so pulses are skipped and put back by the tacho decoder); once, the counter steps back by 3
-  (reverse rotation, counted and dropped);
+  during the run, with the sample index of its last increment; polled every 0.05 s (half a pulse
+  a poll: most reports repeat the count); once, the counter steps back by 3 (reverse rotation,
+  counted and dropped). Reports slower than the pulses (skipped pulses) are tested at the decoder
+  level (tests/can/pulse_counter_test.cpp): through the daemon the speed then reads low between
+  reports (docs/orders.md);
 * the pulse-time block: a uint32 pulse counter with the times of the latest 8 pulses.
 
 Both give the shaft speed the peer's shaft turns at, state ok, and their counters (wraps,
@@ -69,7 +71,7 @@ outputs:
 http: {{listen: "127.0.0.1:{metrics_port}"}}
 logging: {{level: info, journal: "off"}}
 """
-PULSE_COUNTER = ("{name: kp, address: 5001, type: uint32, poll_period_s: 0.15, "
+PULSE_COUNTER = ("{name: kp, address: 5001, type: uint32, poll_period_s: 0.05, "
                  "block: {counter_address: 5000, counter_type: uint16, samples: 1, "
                  "counts: pulses}}")
 PULSE_TIMES = ("{name: kp, address: 5102, type: uint32, poll_period_s: 0.05, "
@@ -137,14 +139,29 @@ class TachoModbusTest(unittest.TestCase):
         return wait_for(ok, timeout)
 
     def assert_speed(self, t):
+        """The tacho is ok and reads the peer's shaft speed. The pulses reach the fusion thread a
+        poll and a flush after the signal they belong to, and while none is newer than one
+        interval the decoder bounds the speed by the time since the last one (a slowing shaft,
+        docs/orders.md): so the speed is taken as the highest of the scrapes over 1.5 s, and
+        the dips are bounded."""
         self.assertEqual(metric(t, "vibfuse_tacho_state", {"channel": "mill", "state": "ok"}),
                          1.0)
-        speed = metric(t, "vibfuse_shaft_speed_hz", {"channel": "mill", "source": "tacho"})
-        self.assertIsNotNone(speed)
+        speeds = []
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            text = http_get("http://127.0.0.1:%d/metrics" % self.metrics_port)
+            v = metric(text or "", "vibfuse_shaft_speed_hz", {"channel": "mill", "source": "tacho"})
+            if v is not None:
+                speeds.append(v)
+            time.sleep(0.05)
+        self.assertGreater(len(speeds), 5)
         # The peer's pulses are whole samples apart (20 samples a revolution at 200 Hz).
-        self.assertAlmostEqual(speed, SHAFT_HZ, delta=SHAFT_HZ * 0.01)
+        self.assertAlmostEqual(max(speeds), SHAFT_HZ, delta=SHAFT_HZ * 0.01)
+        # A pulse at most ~4 intervals (0.4 s) behind the signal, on a loaded machine or under
+        # qemu-user; never 0 (lost) or NaN.
+        self.assertGreater(min(speeds), SHAFT_HZ * 0.25, speeds)
 
-    def test_pulse_counter_wrap_skip_and_reverse(self):
+    def test_pulse_counter_wrap_repeat_and_reverse(self):
         # About 10 pulses have passed at the start: the uint16 counter wraps ~4 s later, and it
         # steps back 8 s after the peer started.
         self.start(PULSE_COUNTER, "", ["--tacho-counter-offset", str(65536 - 10 - 40),
@@ -166,13 +183,10 @@ class TachoModbusTest(unittest.TestCase):
         self.assertEqual(metric(t2, "vibfuse_source_modbus_pulse_counter_wraps_total", self.dev),
                          1.0)
         self.assertEqual(metric(t2, "vibfuse_source_modbus_pulse_reverse_total", self.dev), 1.0)
-        # 1.5 pulses per poll: the reports skip pulses, which the decoder puts back.
-        self.assertGreater(metric(t2, "vibfuse_tacho_pulses_total", dict(kp, result="interpolated")),
-                           0.0)
-        self.assertGreater(metric(t2, "vibfuse_source_modbus_repeated_reads_total", self.dev) +
-                           metric(t2, "vibfuse_tacho_pulses_total",
-                                  dict(kp, result="interpolated")), 0.0)
-        for r in ("double", "backwards", "non_finite"):
+        # Half a pulse per poll: about every other report repeats the count (no new pulse).
+        self.assertGreater(metric(t2, "vibfuse_source_modbus_repeated_reads_total", self.dev),
+                           10.0)
+        for r in ("interpolated", "double", "backwards", "non_finite"):
             self.assertEqual(metric(t2, "vibfuse_tacho_pulses_total", dict(kp, result=r)), 0.0, r)
         self.assertEqual(metric(t2, "vibfuse_tacho_lost_total", kp), 0.0)
 
