@@ -81,5 +81,8 @@ stage "cross build" 600 make build ARCH=arm64 BUILD_DIR="$build" JOBS="$jobs"
 stage "arm64 .deb" 120 make package ARCH=arm64 BUILD_DIR="$build" JOBS="$jobs"
 deb=$(ls -t "$build"/vibfuse_*_arm64.deb | head -1)
 stage "package in the arm64 root" 120 "$0" --check-deb "$deb"
+# Not under qemu: LongRun.ThirtyDaysJointStaysHealthy, a 30-day simulated run of the joint
+# filter (3 s natively) that exceeds the fusion tests' 120 s watchdog under emulation (docs/arm64.md).
 stage "unit and component tests under qemu-user" 420 \
-  ctest --test-dir "$build" --output-on-failure -j "$jobs" --timeout 300
+  ctest --test-dir "$build" --output-on-failure -j "$jobs" --timeout 300 \
+  -E '^LongRun\.ThirtyDaysJointStaysHealthy$'

@@ -174,13 +174,13 @@ class TachoModbusTest(unittest.TestCase):
         self.assert_speed(t1)
         t2 = self.wait_scrape(
             lambda t: ok(t)
-            and num(t, "vibfuse_source_modbus_pulse_counter_wraps_total", self.dev) >= 1
+            and num(t, "vibfuse_source_modbus_pulse_wraps_total", self.dev) >= 1
             and num(t, "vibfuse_source_modbus_pulse_reverse_total", self.dev) >= 1
             and num(t, "vibfuse_tacho_pulses_total", dict(kp, result="accepted"))
             > num(t1, "vibfuse_tacho_pulses_total", dict(kp, result="accepted")) + 20, 20)
         self.assertIsNotNone(t2, "no wrap, reverse step or pulses; log:\n" + self.logs())
         self.assert_speed(t2)
-        self.assertEqual(metric(t2, "vibfuse_source_modbus_pulse_counter_wraps_total", self.dev),
+        self.assertEqual(metric(t2, "vibfuse_source_modbus_pulse_wraps_total", self.dev),
                          1.0)
         self.assertEqual(metric(t2, "vibfuse_source_modbus_pulse_reverse_total", self.dev), 1.0)
         # Half a pulse per poll: about every other report repeats the count (no new pulse).

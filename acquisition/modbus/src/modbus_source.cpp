@@ -132,7 +132,7 @@ struct ModbusMetrics {
     c("vibfuse_source_modbus_pulse_reverse_total",
       "Pulse counters (block counts: pulses) that stepped backwards: reports dropped.",
       mc.pulse_reverse);
-    c("vibfuse_source_modbus_pulse_counter_wraps_total",
+    c("vibfuse_source_modbus_pulse_wraps_total",
       "Pulse counters (block counts: pulses) that wrapped.", mc.pulse_wraps);
     c("vibfuse_source_modbus_reconnects_total", "Connections re-established after a loss.",
       sc.reconnects);
