@@ -82,8 +82,8 @@ class CanMetrics {
          d.resyncs);
     link("vibfuse_source_can_pulse_repeats_total",
          "Pulse-counter frames with the counter unchanged (no new pulse).", d.pulse_repeats);
-    link("vibfuse_source_can_pulse_wraps_total",
-         "Pulse-counter wraps at 2^pulse_counter_bits.", d.pulse_wraps);
+    link("vibfuse_source_can_pulse_wraps_total", "Pulse-counter wraps at 2^pulse_counter_bits.",
+         d.pulse_wraps);
   }
   /// Declares one more counter with the input labels (plus `extra` when given).
   void link(const char* name, const char* help, const std::atomic<std::uint64_t>& from,
