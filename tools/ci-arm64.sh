@@ -2,8 +2,9 @@
 # The arm64 CI step (docs/arm64.md): the arm64 Debian root, the cross build (libraries, vibfused,
 # the unit and component test binaries; no bench, fuzz or CAN VM), the arm64 .deb, the unit and
 # component tests under qemu-user, and the package installed into the arm64 root where
-# `vibfused --check-config` runs on the shipped configuration. Each stage is bounded and timed;
-# the whole step is budgeted at 12 minutes on the 2-core CI machine from nothing cached.
+# `vibfused --check-config` runs on the shipped configuration. Each stage is bounded and timed.
+# Budget: 12 minutes on the 2-core CI machine from nothing cached; not met yet: about 16 minutes
+# estimated for a quiet machine, most of it the compile (bench/RESULTS.md, "arm64 cross build").
 # Usage: tools/ci-arm64.sh      (as root; BUILD_DIR, VIBFUSE_ARM64_SYSROOT, JOBS override)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -77,7 +78,7 @@ if [ "${1:-}" = --check-deb ]; then
 fi
 
 stage "arm64 root (tools/install-deps.sh arm64)" 420 tools/install-deps.sh arm64
-stage "cross build" 600 make build ARCH=arm64 BUILD_DIR="$build" JOBS="$jobs"
+stage "cross build" 720 make build ARCH=arm64 BUILD_DIR="$build" JOBS="$jobs"
 stage "arm64 .deb" 120 make package ARCH=arm64 BUILD_DIR="$build" JOBS="$jobs"
 deb=$(ls -t "$build"/vibfuse_*_arm64.deb | head -1)
 stage "package in the arm64 root" 120 "$0" --check-deb "$deb"

@@ -23,6 +23,7 @@ step "clang-format" tools/check-format.sh
 [ -x tools/ci-fuzz.sh ] && step "fuzzing" tools/ci-fuzz.sh
 [ -x tools/ci-container.sh ] && step "container image" tools/ci-container.sh
 # arm64: the sysroot, the cross build, the .deb in an arm64 root, the unit and component tests
-# under qemu-user (docs/arm64.md); budgeted at 12 minutes, bounded at 15.
-[ -x tools/ci-arm64.sh ] && step "arm64 cross build" timeout --kill-after=10 900 tools/ci-arm64.sh
+# under qemu-user (docs/arm64.md); budgeted at 12 minutes (about 16 today, bench/RESULTS.md),
+# bounded at 17 so that CI as a whole (about 28 minutes without it) stays within 45.
+[ -x tools/ci-arm64.sh ] && step "arm64 cross build" timeout --kill-after=10 1020 tools/ci-arm64.sh
 exit 0
