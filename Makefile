@@ -9,6 +9,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 DEPS_BUILD = build
 DEPS_TEST = test
+CTEST_EXCLUDE =
 ifeq ($(ARCH),arm64)
 BUILD_DIR ?= build-arm64
 # -O2 as the native package, without the debug info the package strips anyway (it halves the
@@ -21,6 +22,8 @@ CMAKE_FLAGS += -DCMAKE_TOOLCHAIN_FILE=$(CURDIR)/cmake/toolchain-aarch64.cmake \
   '-DCMAKE_CXX_FLAGS_RELEASE=-O2 -DNDEBUG' '-DCMAKE_C_FLAGS_RELEASE=-O2 -DNDEBUG'
 DEPS_BUILD = arm64
 DEPS_TEST = test arm64
+# Beyond the fusion tests' watchdog under qemu-user (docs/arm64.md).
+CTEST_EXCLUDE = -E '^LongRun\.ThirtyDaysJointStaysHealthy$$'
 else ifneq ($(ARCH),)
 $(error ARCH=$(ARCH): only arm64 is cross built (or leave ARCH unset for a native build))
 endif
@@ -54,7 +57,7 @@ run: build
 
 test: deps-test configure
 	cmake --build $(BUILD_DIR) -j $(JOBS)
-	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 600
+	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 600 $(CTEST_EXCLUDE)
 
 # Installs binary, systemd unit, /etc/vibfuse/vibfused.yaml and docs (PREFIX, default /usr/local;
 # DESTDIR honoured). `make package` builds the Debian package into $(BUILD_DIR)/ instead.
