@@ -101,3 +101,13 @@ foreach(t states_follow_the_load_register check_config_refuses_a_fused_or_missin
   set_tests_properties(integration.process_stream.${t} PROPERTIES TIMEOUT 120
                        LABELS integration RUN_SERIAL TRUE)
 endforeach()
+
+# Tacho pulse streams from a Modbus DAQ (pulse counter and pulse-time block) against the pymodbus
+# peer (tests/integration/tacho_modbus_test.py, docs/orders.md).
+foreach(t pulse_counter_wrap_repeat_and_reverse pulse_time_block)
+  add_test(NAME integration.tacho_modbus.${t}
+           COMMAND ${VIBFUSE_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tacho_modbus_test.py
+                   $<TARGET_FILE:vibfused> TachoModbusTest.test_${t})
+  set_tests_properties(integration.tacho_modbus.${t} PROPERTIES TIMEOUT 90 LABELS integration
+                       RUN_SERIAL TRUE)
+endforeach()

@@ -105,9 +105,8 @@ class Exchange {
 std::string alertmanager_json(const std::vector<AlertEvent>& alerts) {
   auto out = nlohmann::json::array();
   for (const auto& a : alerts) {
-    nlohmann::json alert = {{"labels", a.labels},
-                            {"annotations", a.annotations},
-                            {"startsAt", rfc3339(a.starts_at)}};
+    nlohmann::json alert = {
+        {"labels", a.labels}, {"annotations", a.annotations}, {"startsAt", rfc3339(a.starts_at)}};
     if (a.ends_at) alert["endsAt"] = rfc3339(*a.ends_at);
     out.push_back(std::move(alert));
   }
