@@ -1,3 +1,8 @@
+// The Modbus source plugin's run loop (docs/modbus.md): connection and reconnect with backoff,
+// the poll plan's reads, decoding into streams (values, block mode, pulse counters), the rate
+// check and the per-plugin metrics. Over 400 lines because these share one Impl whose state (the
+// libmodbus context, each stream's index and counters) they all touch on the source thread;
+// the split pending is the decode step (emit and the pulse-counter path) into its own file.
 #include "vibfuse/acquisition/modbus/modbus_source.hpp"
 
 #include "vibfuse/acquisition/pulse_counter.hpp"
