@@ -8,7 +8,9 @@ set(vibfuse_can_fuzz_corpus_fuzz_can_frame can)
 set(vibfuse_can_fuzz_corpus_fuzz_candump candump)
 foreach(t fuzz_can_frame fuzz_candump)
   add_executable(${t} ${CMAKE_CURRENT_LIST_DIR}/${t}.cpp ${vibfuse_can_fuzz_sources_${t}})
-  target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/acquisition/can/include)
+  # acquisition/include: the decoder counts tacho pulses with the header-only PulseCounter.
+  target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/acquisition/can/include
+                                          ${PROJECT_SOURCE_DIR}/acquisition/include)
   target_compile_definitions(${t} PRIVATE VIBFUSE_FUZZ_MAIN)
   target_compile_options(${t} PRIVATE -fsanitize=fuzzer,address,undefined
                          -fno-sanitize-recover=undefined)
