@@ -1,5 +1,8 @@
 include(GoogleTest)
 
+# Per-test bound in seconds; sanitizer builds (tools/ci-asan.sh) raise it, their code being slower.
+set(VIBFUSE_TEST_TIMEOUT_S 180 CACHE STRING "ctest TIMEOUT of each GoogleTest test, s")
+
 # vibfuse_add_test(<name> SOURCES ... DEPS ...): one GoogleTest binary in build/bin, its tests
 # registered with ctest individually (discovered when ctest runs, so sanitizer builds work).
 function(vibfuse_add_test name)
@@ -8,7 +11,7 @@ function(vibfuse_add_test name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock
                         vibfuse::warnings)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT 180)
+                       PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${VIBFUSE_TEST_TIMEOUT_S})
 endfunction()
 
 # A cross build (cmake/toolchain-aarch64.cmake, docs/arm64.md) runs the unit and component tiers

@@ -1,6 +1,6 @@
-// Bounds every acquisition test process: a test that hangs (a plugin ignoring stop, a lost
-// wake-up) fails CI after a fixed time instead of stalling it. Override with
-// VIBFUSE_TEST_WATCHDOG_S (sanitizer builds run slower).
+// Bounds a test process in wall-clock time (linked into the acquisition and fusion test binaries):
+// a test that hangs (a plugin ignoring stop, a lost wake-up) fails CI after a fixed time instead
+// of stalling it. Override with VIBFUSE_TEST_WATCHDOG_S (sanitizer builds run slower).
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
