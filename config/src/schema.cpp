@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <optional>
 #include <string>
@@ -105,11 +106,19 @@ std::optional<std::string> read_config_file(const std::string& path, Diagnostics
     too_big(static_cast<std::uintmax_t>(st.st_size));
     return std::nullopt;
   }
+  // Sized from fstat plus room to see growth, never the whole limit up front: a 16 MiB buffer
+  // zeroed on every load was most of --check-config's time and 16 MiB of the daemon's peak RSS.
+  // The buffer grows (to one byte past the limit at most) if the file grew after fstat, so a
+  // file that outgrew the limit is still caught.
+  constexpr std::size_t kChunk = 64 * 1024;
   std::string text;
-  // One byte past the limit, so a file that grew after fstat is still caught.
-  text.resize(kMaxFileBytes + 1);
+  text.resize(std::min(static_cast<std::size_t>(st.st_size) + kChunk, kMaxFileBytes + 1));
   std::size_t got = 0;
-  while (got < text.size()) {
+  while (true) {
+    if (got == text.size()) {
+      if (text.size() > kMaxFileBytes) break;
+      text.resize(std::min(text.size() * 2, kMaxFileBytes + 1));
+    }
     const ssize_t r = ::read(fd, text.data() + got, text.size() - got);
     if (r == 0) break;
     if (r < 0) {
