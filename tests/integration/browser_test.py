@@ -15,7 +15,6 @@ import os
 import re
 import shutil
 import signal
-import socket
 import ssl
 import subprocess
 import sys
@@ -67,17 +66,11 @@ outputs:
       type: recorder
       settings: {{dir: {rec_dir}, continuous: false, event_pre_s: 0.5, event_post_s: 0.5}}
 http:
-  listen: 127.0.0.1:{port}
+  listen: 127.0.0.1:0
   auth: {{token_file: {token_file}}}
 {tls}
 logging: {{level: info, journal: "off"}}
 """
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def acks(metrics_text):
@@ -92,7 +85,6 @@ class BrowserTest(unittest.TestCase):
         token_file = os.path.join(self.tmp, "token")
         with open(token_file, "w") as f:
             f.write(TOKEN + "\n")
-        self.port = free_port()
         cfg = os.path.join(self.tmp, "sine.yaml")
         with open(cfg, "w") as f:
             tls = ""
@@ -103,21 +95,30 @@ class BrowserTest(unittest.TestCase):
                                 "-addext", "subjectAltName=IP:127.0.0.1", "-keyout", key,
                                 "-out", cert], check=True, capture_output=True, timeout=60)
                 tls = "  tls: {cert_file: %s, key_file: %s}\n" % (cert, key)
-            f.write(CONFIG.format(port=self.port, token_file=token_file, tls=tls,
+            f.write(CONFIG.format(token_file=token_file, tls=tls,
                                   rec_dir=os.path.join(self.tmp, "recordings")))
         self.log = open(os.path.join(self.tmp, "vibfused.log"), "w")
         self.proc = subprocess.Popen([VIBFUSED, "--config", cfg], stdout=self.log,
                                      stderr=subprocess.STDOUT)
-        self.base = "%s://127.0.0.1:%d" % ("https" if TLS else "http", self.port)
+        # The daemon binds port 0 and logs the port it got: a port picked free here could be taken
+        # by another process before the daemon binds it (seen once, with other test runs beside).
         deadline = time.monotonic() + 15
+        self.base = None
         while True:
             try:
-                self.metrics()
-                break
+                if self.base is None:
+                    m = re.search(r"http: serving on \S+ \(port (\d+)\)", self.logs())
+                    if m:
+                        self.port = int(m.group(1))
+                        self.base = "%s://127.0.0.1:%d" % ("https" if TLS else "http", self.port)
+                if self.base is not None:
+                    self.metrics()
+                    break
             except OSError:
-                if time.monotonic() > deadline or self.proc.poll() is not None:
-                    self.fail("vibfused did not serve /metrics; log:\n" + self.logs())
-                time.sleep(0.1)
+                pass
+            if time.monotonic() > deadline or self.proc.poll() is not None:
+                self.fail("vibfused did not serve /metrics; log:\n" + self.logs())
+            time.sleep(0.1)
         opts = webdriver.ChromeOptions()
         opts.binary_location = "/usr/bin/chromium"
         for a in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
