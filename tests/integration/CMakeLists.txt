@@ -111,3 +111,13 @@ foreach(t pulse_counter_wrap_repeat_and_reverse pulse_time_block)
   set_tests_properties(integration.tacho_modbus.${t} PROPERTIES TIMEOUT 90 LABELS integration
                        RUN_SERIAL TRUE)
 endforeach()
+
+# Twenty SIGHUP reloads with a real vibfuse-tap connected and a continuous recorder writing: no
+# sample index lost or repeated in either (tests/integration/reload_tap_test.py, issue 15).
+if(TARGET vibfuse-tap)
+  add_test(NAME integration.reload.tap_and_recordings_continuous_across_20_reloads
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/reload_tap_test.py
+                   $<TARGET_FILE:vibfused> $<TARGET_FILE:vibfuse-tap>)
+  set_tests_properties(integration.reload.tap_and_recordings_continuous_across_20_reloads
+                       PROPERTIES TIMEOUT 120 LABELS integration RUN_SERIAL TRUE)
+endif()
