@@ -27,17 +27,37 @@ done
 cmake --build "$build" -j "$(nproc)" --target "${present[@]%%:*}"
 
 mkdir -p "$build/artifacts"
-for tc in "${present[@]}"; do
-  t=${tc%%:*}
-  corpus=tests/fuzz/corpus/${tc##*:}
-  echo "ci-fuzz: $t: replaying $corpus"
-  "$build/bin/$t" -runs=0 "$corpus"
-  scratch=$build/corpus/$t
+# One target: replay its kept corpus, then fuzz it. Targets run $jobs at a time (libFuzzer uses
+# one core each), so the step takes about ceil(7 / cores) x the budget instead of 7 x.
+fuzz_one() {
+  local t=$1 corpus=$2
+  echo "ci-fuzz: $t: replaying $corpus, then fuzzing for ${secs} s"
+  "$build/bin/$t" -runs=0 "$corpus" >"$build/$t.replay.log" 2>&1 ||
+    { tail -n 60 "$build/$t.replay.log"; echo "ci-fuzz: $t FAILED (corpus replay)"; return 1; }
+  local scratch=$build/corpus/$t
   mkdir -p "$scratch"
-  echo "ci-fuzz: $t: fuzzing for ${secs} s"
   "$build/bin/$t" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -max_len=4096 \
     -artifact_prefix="$build/artifacts/$t-" -print_final_stats=1 "$scratch" "$corpus" \
-    2>"$build/$t.log" || { tail -n 60 "$build/$t.log"; echo "ci-fuzz: $t FAILED"; exit 1; }
-  grep -E 'stat::number_of_executed_units|Done' "$build/$t.log" | tail -n 2 || true
+    2>"$build/$t.log" || { tail -n 60 "$build/$t.log"; echo "ci-fuzz: $t FAILED"; return 1; }
+  echo "ci-fuzz: $t: $(grep -E 'stat::number_of_executed_units' "$build/$t.log" | tail -n 1)"
+}
+jobs=${FUZZ_JOBS:-$(nproc)}
+pids=()
+names=()
+failed=0
+for tc in "${present[@]}"; do
+  t=${tc%%:*}
+  fuzz_one "$t" "tests/fuzz/corpus/${tc##*:}" &
+  pids+=($!)
+  names+=("$t")
+  if [ ${#pids[@]} -ge "$jobs" ]; then
+    wait "${pids[0]}" || { echo "ci-fuzz: ${names[0]} failed"; failed=1; }
+    pids=("${pids[@]:1}")
+    names=("${names[@]:1}")
+  fi
 done
+for k in "${!pids[@]}"; do
+  wait "${pids[$k]}" || { echo "ci-fuzz: ${names[$k]} failed"; failed=1; }
+done
+[ "$failed" -eq 0 ] || exit 1
 echo "ci-fuzz: all fuzz targets passed"
