@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <map>
 #include <optional>
@@ -171,6 +172,27 @@ int run(const std::vector<std::string>& args) {
           std::sqrt(
               vibfuse::fusion::detail::make_quartz_aided(pl, var1, lag, ring)->model_error_var()),
           std::nullopt});
+      // The linear-optimal estimators for the scenario's statistics (docs/figures.md): a random
+      // tone set with uniform frequencies is, over seeds, a stationary signal of flat spectrum
+      // on (0, band] (RMS 1), the limit of a Butterworth spectrum as its order grows. Kalman
+      // filter (lag 0) and fixed-lag smoother (vibfuse_lag's lag) with the Butterworth model of
+      // orders 8 / 12 / 16: the rows show the convergence towards the flat band's bound (an
+      // order whose periodic Riccati iteration does not converge in double is left out).
+      for (const int order : {8, 12, 16}) {
+        const auto m = vibfuse::fusion::detail::band_signal_model(order, 0.0, band, 1.0, p.fs2_hz);
+        const double v2 = p.denoise.measurement_var;
+        const std::string suffix = "_butter" + std::to_string(order);
+        for (const std::int64_t l : {std::int64_t{0}, std::int64_t{lag}}) {
+          try {
+            const auto d = vibfuse::fusion::detail::make_quartz_aided_model(m, v2, var1, p.ratio,
+                                                                            l, l > 0 ? ring : 0);
+            rows.push_back(Row{"rmse", (l > 0 ? "bound_lag" : "bound_causal") + suffix, band,
+                               std::sqrt(d->model_error_var()), std::nullopt});
+          } catch (const std::invalid_argument&) {
+            // not converged at this order: no row
+          }
+        }
+      }
     }
   }
 

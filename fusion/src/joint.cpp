@@ -330,9 +330,9 @@ void Joint::smooth(std::int64_t k0, std::int64_t n) {
 
 void Joint::adopt_noise(double v2, double v1) {
   // Densities that moved by more than the tolerance (10 %) from those in use replace them: the
-  // drift filter's R and the piezo-noise share (both linear in the variances, so no Riccati
-  // iteration and no allocation). The band-limited denoiser keeps its configured gains (their
-  // periodic Riccati iteration is a construction-time job; docs/fusion.md).
+  // drift filter's R and the piezo-noise share (both linear in the variances), and the
+  // band-limited denoiser's gains (its periodic Riccati iteration, warm-started, at this window
+  // boundary; no allocation; cost in docs/fusion.md).
   constexpr double kTolerance = 0.1;
   if (!(v2 > 0.0) || !(v1 > 0.0)) return;
   const auto moved = [](double v, double in_use) {
@@ -346,6 +346,7 @@ void Joint::adopt_noise(double v2, double v1) {
   d_.var_piezo = v2 * d_.piezo_lag0;
   d_.var_quartz = v1 * d_.quartz_lag0;
   drift_->set_observation_var(d_.observation_var());
+  if (denoiser_) denoiser_->retune(v2, v1);  // false: keeps the gains in use
   stats_.piezo_var_in_use = v2;
   stats_.quartz_var_in_use = v1;
   ++stats_.noise_adoptions;

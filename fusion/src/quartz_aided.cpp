@@ -45,64 +45,28 @@ class QuartzAided final : public QuartzAidedDenoiser {
  public:
   QuartzAided(const Mat& f, const Mat& q, double r2, double r1, int ratio, std::int64_t lag,
               std::size_t ring)
-      : f_(f), ratio_(ratio), k_(static_cast<std::size_t>(ratio)), lag_(lag) {
-    // One period from phase 0: the quartz update (phase 0 only), the piezo update, the
-    // prediction to the next sample. Iterated until the prior at phase 0 repeats: the periodic
-    // steady state, which the time-varying filter reaches from any start.
+      : f_(f),
+        q_(q),
+        ratio_(ratio),
+        k_(static_cast<std::size_t>(ratio)),
+        g_(static_cast<std::size_t>(ratio), 1.0),
+        e_piezo_(static_cast<std::size_t>(ratio), 0.0),
+        inv_gain_(static_cast<std::size_t>(ratio), 1.0),
+        lag_(lag),
+        ring_size_(ring) {
     Mat pp = q;
     for (int i = 0; i < 64; ++i) pp = f * pp * f.transpose() + q;  // a prior of the right scale
-    bool done = false;
-    double post_sum = 0.0;
-    for (long step = 0; step < kMaxSteps && !done; step += ratio) {
-      const Mat start = pp;
-      post_sum = 0.0;
-      for (int j = 0; j < ratio; ++j) {
-        if (j == 0) {
-          k0_alone_ = pp.col(0) / (pp(0, 0) + r2);
-          kq_ = pp.col(0) / (pp(0, 0) + r1);
-          pp -= kq_ * pp.row(0);
-        }
-        const Vec k = pp.col(0) / (pp(0, 0) + r2);
-        k_[static_cast<std::size_t>(j)] = k;
-        pp -= k * pp.row(0);
-        post_sum += pp(0, 0);
-        const Mat next = f * pp * f.transpose() + q;
-        pp = 0.5 * (next + next.transpose());
-      }
-      const double change = (pp - start).cwiseAbs().maxCoeff();
-      done = pp.allFinite() && change <= 1e-13 * pp.cwiseAbs().maxCoeff();
-    }
-    if (!done) {
+    if (!solve(r2, r1, pp)) {
       bad("denoise: the periodic Riccati iteration of the quartz-aided denoiser did not "
           "converge (check signal_bandwidth_hz, signal_rms, measurement_var)");
     }
-    prior0_ = pp;
-    model_error_var_ = post_sum / ratio;
-    // The model is mean-reverting (a stable low-pass driven by noise), so the estimate of an
-    // in-band tone is shrunk a little towards 0 (-0.14 dB for a 200 Hz band at 1 kHz). An
-    // amplitude must be right in the band it is configured for: divide by the filter's gain for
-    // a constant measured by both sensors, per phase, found by running the periodic filter on it.
-    Vec s = Vec::Zero();
-    const auto ur = static_cast<std::size_t>(ratio);
-    std::vector<double> g(ur, 1.0), e_piezo(ur, 0.0);
-    double e_quartz = 0.0;
-    for (int period = 0; period < 100000; ++period) {
-      double change = 0.0;
-      for (std::size_t j = 0; j < ur; ++j) {
-        Vec sp = f_ * s;
-        if (j == 0) {
-          e_quartz = 1.0 - sp(0);
-          sp += kq_ * e_quartz;
-        }
-        e_piezo[j] = 1.0 - sp(0);
-        s = sp + k_[j] * e_piezo[j];
-        change = std::max(change, std::abs(s(0) - g[j]));
-        g[j] = s(0);
-      }
-      if (change < 1e-15) break;
-    }
-    for (std::size_t j = 0; j < ur; ++j) inv_gain_.push_back(1.0 / g[j]);
-    if (lag_ > 0) design_smoother(q, r2, r1, ring, g, e_piezo, e_quartz);
+  }
+
+  bool retune(double r2, double r1) override {
+    if (!(r2 > 0.0) || !(r1 > 0.0)) return false;
+    // Warm start from the periodic prior in use: it is close when the noise moved by tens of
+    // per cent, so the iteration takes fewer periods than at construction.
+    return solve(r2, r1, prior0_);
   }
 
   void push(std::int64_t first, std::span<const double> in, const QuartzView& quartz) override {
@@ -216,6 +180,72 @@ class QuartzAided final : public QuartzAidedDenoiser {
   void reset() override { primed_ = false; }
 
  private:
+  /// The periodic steady state for noise variances r2 (piezo) and r1 (quartz) from the prior
+  /// `start` at phase 0: gains, the amplitude normalisation and (lag > 0) the smoother's tables.
+  /// One period from phase 0: the quartz update (phase 0 only), the piezo update, the
+  /// prediction to the next sample, iterated until the prior at phase 0 repeats: the periodic
+  /// steady state, which the time-varying filter reaches from any start. Returns false (and
+  /// keeps the gains in use) when it does not converge. Allocates nothing after construction.
+  bool solve(double r2, double r1, const Mat& start_prior) {
+    Mat pp = start_prior;
+    bool done = false;
+    double post_sum = 0.0;
+    Vec kq = Vec::Zero(), k0_alone = Vec::Zero();
+    std::vector<Vec>& k = k_new_;
+    if (k.size() != k_.size()) k.assign(k_.size(), Vec::Zero());  // construction only
+    for (long step = 0; step < kMaxSteps && !done; step += ratio_) {
+      const Mat start = pp;
+      post_sum = 0.0;
+      for (int j = 0; j < ratio_; ++j) {
+        if (j == 0) {
+          k0_alone = pp.col(0) / (pp(0, 0) + r2);
+          kq = pp.col(0) / (pp(0, 0) + r1);
+          pp -= kq * pp.row(0);
+        }
+        const Vec kj = pp.col(0) / (pp(0, 0) + r2);
+        k[static_cast<std::size_t>(j)] = kj;
+        pp -= kj * pp.row(0);
+        post_sum += pp(0, 0);
+        const Mat next = f_ * pp * f_.transpose() + q_;
+        pp = 0.5 * (next + next.transpose());
+      }
+      const double change = (pp - start).cwiseAbs().maxCoeff();
+      done = pp.allFinite() && change <= 1e-13 * pp.cwiseAbs().maxCoeff();
+    }
+    if (!done) return false;
+    k_.swap(k_new_);
+    kq_ = kq;
+    k0_alone_ = k0_alone;
+    prior0_ = pp;
+    model_error_var_ = post_sum / ratio_;
+    // The model is mean-reverting (a stable low-pass driven by noise), so the estimate of an
+    // in-band tone is shrunk a little towards 0 (-0.14 dB for a 200 Hz band at 1 kHz). An
+    // amplitude must be right in the band it is configured for: divide by the filter's gain for
+    // a constant measured by both sensors, per phase, found by running the periodic filter on it.
+    Vec s = Vec::Zero();
+    const auto ur = static_cast<std::size_t>(ratio_);
+    std::fill(g_.begin(), g_.end(), 1.0);
+    e_quartz_ = 0.0;
+    for (int period = 0; period < 100000; ++period) {
+      double change = 0.0;
+      for (std::size_t j = 0; j < ur; ++j) {
+        Vec sp = f_ * s;
+        if (j == 0) {
+          e_quartz_ = 1.0 - sp(0);
+          sp += kq_ * e_quartz_;
+        }
+        e_piezo_[j] = 1.0 - sp(0);
+        s = sp + k_[j] * e_piezo_[j];
+        change = std::max(change, std::abs(s(0) - g_[j]));
+        g_[j] = s(0);
+      }
+      if (change < 1e-15) break;
+    }
+    for (std::size_t j = 0; j < ur; ++j) inv_gain_[j] = 1.0 / g_[j];
+    if (lag_ > 0) design_smoother(q_, r2, r1, ring_size_, g_, e_piezo_, e_quartz_);
+    return true;
+  }
+
   /// Adds innovation e of sample k, times its gain per lag (table, reversed: entry t is lag
   /// L - t), to the estimates of samples k - L .. k - 1 after the last reset.
   void spread(std::int64_t k, const double* table, double e) {
@@ -245,11 +275,12 @@ class QuartzAided final : public QuartzAidedDenoiser {
     if (ring <= static_cast<std::size_t>(lag_) || (ring & (ring - 1)) != 0) {
       bad("the fixed-lag denoiser needs a power-of-two ring longer than the lag");
     }
-    ring_.assign(ring, kNaN);
+    if (ring_.size() != ring) ring_.assign(ring, kNaN);  // construction; a retune keeps it
     mask_ = ring - 1;
     const auto ur = static_cast<std::size_t>(ratio_);
     const auto l = static_cast<std::size_t>(lag_);
-    std::vector<Mat> prior(ur);
+    std::vector<Mat>& prior = prior_;
+    if (prior.size() != ur) prior.assign(ur, Mat::Zero());
     Mat pp = prior0_;
     for (std::size_t j = 0; j < ur; ++j) {
       prior[j] = pp;
@@ -271,8 +302,8 @@ class QuartzAided final : public QuartzAidedDenoiser {
     if (blocks_) {
       post_row_.assign(ur, Vec::Zero());
       end_rows_.assign(ur * nk, Vec::Zero());
-      beta_.assign(nk + 1, Vec::Zero());
-      innov_.assign(ring, 0.0);
+      if (beta_.size() != nk + 1) beta_.assign(nk + 1, Vec::Zero());  // a retune keeps it
+      if (innov_.size() != ring) innov_.assign(ring, 0.0);
       n_k_ = nk;
     }
     for (std::size_t pm = 0; pm < ur; ++pm) {
@@ -329,6 +360,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
     }
     // The smoothed estimate of a constant seen by both sensors, per phase: the filter's own
     // plus each later innovation's share (the innovations of a constant are periodic too).
+    inv_gain_lag_.clear();
     for (std::size_t pm = 0; pm < ur; ++pm) {
       double gs = g[pm];
       for (std::size_t i = 1; i <= l; ++i) {
@@ -425,10 +457,16 @@ class QuartzAided final : public QuartzAidedDenoiser {
   }
 
  private:
-  Mat f_;
+  Mat f_, q_;
   int ratio_;
-  std::vector<Vec> k_;            ///< piezo gain per phase (phase 0: after the quartz update)
-  std::vector<double> inv_gain_;  ///< per phase: 1 / the filter's gain for a constant
+  std::vector<Vec> k_;  ///< piezo gain per phase (phase 0: after the quartz update)
+  std::vector<Vec> k_new_;  ///< solve()'s work: the gains being computed
+  // solve()'s work and results: per phase the filter's gain for a constant and its piezo
+  // innovation, the quartz innovation; 1 / that gain per phase.
+  std::vector<double> g_, e_piezo_;
+  double e_quartz_ = 0.0;
+  std::vector<double> inv_gain_;
+  std::vector<Mat> prior_;      ///< lag > 0: the periodic prior per phase (smoother design)
   Vec kq_ = Vec::Zero(), k0_alone_ = Vec::Zero();
   Mat prior0_;
   double model_error_var_ = 0.0;
@@ -437,6 +475,7 @@ class QuartzAided final : public QuartzAidedDenoiser {
   // Fixed-lag mode (lag_ > 0): the estimates ring, indexed by k & mask_, and the gain tables
   // (piezo: ratio rows of lag_ entries; reversed, entry t for lag lag_ - t).
   std::int64_t lag_ = 0;
+  std::size_t ring_size_ = 0;
   std::vector<double> ring_;
   std::size_t mask_ = 0;
   std::int64_t valid_from_ = 0;  ///< first sample since the last reset
@@ -523,6 +562,25 @@ SignalModel joint_signal_model(const DenoiseParams& d, double fs2_hz) {
   return {f, q};
 }
 
+SignalModel band_signal_model(int order, double ripple_db, double band_hz, double rms,
+                              double fs2_hz) {
+  const auto make = [&]<int N>() {
+    Eigen::Matrix<double, N, N> f, q;
+    band_model<N>(band_hz, rms, fs2_hz, ripple_db, f, q);
+    return SignalModel{f, q};
+  };
+  switch (order) {
+    case 8:
+      return make.template operator()<8>();
+    case 12:
+      return make.template operator()<12>();
+    case 16:
+      return make.template operator()<16>();
+    default:
+      bad("band_signal_model: order 8, 12 or 16");
+  }
+}
+
 std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1,
                                                        std::int64_t lag, std::size_t ring) {
   const DenoiseParams& d = p.denoise;
@@ -534,6 +592,21 @@ std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, d
   Eigen::Matrix<double, kOrder, kOrder> f, q;
   band_model<kOrder>(d.signal_bandwidth_hz, d.signal_rms, p.fs2_hz, kRippleDb, f, q);
   return std::make_unique<QuartzAided<kOrder>>(f, q, d.measurement_var, var1, p.ratio, lag, ring);
+}
+
+std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided_model(const SignalModel& m, double r2,
+                                                             double r1, int ratio,
+                                                             std::int64_t lag, std::size_t ring) {
+  switch (m.f.rows()) {
+    case 8:
+      return std::make_unique<QuartzAided<8>>(m.f, m.q, r2, r1, ratio, lag, ring);
+    case 12:
+      return std::make_unique<QuartzAided<12>>(m.f, m.q, r2, r1, ratio, lag, ring);
+    case 16:
+      return std::make_unique<QuartzAided<16>>(m.f, m.q, r2, r1, ratio, lag, ring);
+    default:
+      bad("the quartz-aided denoiser's model has 8, 12 or 16 states");
+  }
 }
 
 }  // namespace vibfuse::fusion::detail

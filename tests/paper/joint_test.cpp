@@ -2,6 +2,7 @@
 // amplitude and time stamps of sines, gaps and a missing quartz (docs/fusion.md, "Joint fusion").
 
 #include <cmath>
+#include <cstdio>
 #include <complex>
 #include <limits>
 #include <numbers>
@@ -320,6 +321,70 @@ TEST(JointFusion, AutoNoiseAdoptsTheEstimatesAndFollowsAStepOfThePiezoNoise) {
   EXPECT_EQ(cc.stats().noise_adoptions, 0u);
   EXPECT_DOUBLE_EQ(kept.back().first * kept.back().first, pc.denoise.measurement_var);
   EXPECT_NEAR(cc.stats().noise_density_piezo / (0.03 * std::sqrt(2.0 / 25600.0)), 1.0, 0.1);
+}
+
+}  // namespace
+}  // namespace vibfuse::scenarios
+
+namespace vibfuse::scenarios {
+namespace {
+
+TEST(JointFusion, AutoNoiseRetunesTheBandLimitedDenoiserAfterAStepOfThePiezoNoise) {
+  // A flat quartz and a 50 Hz band (the quartz-aided denoiser, paper-sec4's rates and noise)
+  // with tones well inside the quartz band (near fs1 / 2 they would leak into the window
+  // observation the estimates come from, docs/fusion.md); the piezo's noise doubles at 60 s. Three channels see the same data: noise: auto (starting
+  // from the right levels), the configured levels kept (stale after the step), and the levels
+  // after the step configured from the start (the oracle for the second half). After the step
+  // the auto channel's denoiser must run with the new gains: its error as low as the oracle's,
+  // and below the stale one's.
+  fusion::ChannelParams p;
+  p.fs2_hz = 10000.0;
+  p.ratio = 50;
+  p.denoise.signal_bandwidth_hz = 50.0;
+  p.denoise.measurement_var = 0.01;
+  p.drift.observation_var = 0.01 + 1e-4;
+  p.noise_window_s = 20.0;  // the two-equation estimate needs long windows with a window observation
+  auto pa = p;
+  pa.noise = fusion::NoiseSource::automatic;
+  auto po = p;
+  po.denoise.measurement_var = 0.04;
+  po.drift.observation_var = 0.04 + 1e-4;
+  fusion::Channel auto_c(pa), stale(p), oracle(po);
+  const std::size_t r = 50, blocks = 140 * 200;  // 140 s
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  std::vector<double> x2(r), truth(r), oa(r), os(r), oo(r);
+  double se_auto = 0.0, se_stale = 0.0, se_oracle = 0.0;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const double sigma2 = b < 60 * 200 ? 0.1 : 0.2;
+    for (std::size_t i = 0; i < r; ++i) {
+      const double t = static_cast<double>(b * r + i) / p.fs2_hz;
+      truth[i] = std::sin(2.0 * std::numbers::pi * 3.0 * t) +
+                 0.5 * std::sin(2.0 * std::numbers::pi * 7.0 * t + 1.0);
+      x2[i] = truth[i] + 0.3 + sigma2 * unit(rng);
+    }
+    const double x1 = truth[0] + 0.01 * unit(rng);
+    const auto k1 = static_cast<std::int64_t>(b);
+    for (fusion::Channel* c : {&auto_c, &stale, &oracle}) c->update_low(k1, x1, x2[0]);
+    auto_c.process(k1 * 50, x2, oa);
+    stale.process(k1 * 50, x2, os);
+    oracle.process(k1 * 50, x2, oo);
+    if (b >= 110 * 200) {  // the last 30 s: a whole window after the step has been adopted
+      for (std::size_t i = 0; i < r; ++i) {
+        se_auto += (oa[i] - truth[i]) * (oa[i] - truth[i]);
+        se_stale += (os[i] - truth[i]) * (os[i] - truth[i]);
+        se_oracle += (oo[i] - truth[i]) * (oo[i] - truth[i]);
+      }
+    }
+  }
+  std::printf("RMSE after the step: auto %.5f, stale %.5f, oracle %.5f; adoptions %llu\n",
+              std::sqrt(se_auto / (30 * 200 * r)), std::sqrt(se_stale / (30 * 200 * r)),
+              std::sqrt(se_oracle / (30 * 200 * r)),
+              static_cast<unsigned long long>(auto_c.stats().noise_adoptions));
+  EXPECT_GE(auto_c.stats().noise_adoptions, 1u);
+  EXPECT_NEAR(std::sqrt(auto_c.stats().piezo_var_in_use) / 0.2, 1.0, 0.1);
+  EXPECT_NEAR(se_auto / se_oracle, 1.0, 0.02);
+  EXPECT_LT(se_auto, 0.97 * se_stale);
 }
 
 }  // namespace

@@ -46,6 +46,11 @@ class QuartzAidedDenoiser {
   /// Smoother gain of sample k - i for the piezo innovation of sample k at phase j, i = 1..L
   /// (diagnostics and tests).
   [[nodiscard]] virtual double smoother_gain(int j, std::int64_t i) const = 0;
+  /// Recomputes the periodic steady-state gains (and the smoother's tables) for new noise
+  /// variances, piezo r2 and quartz r1, unit^2 (`noise: auto`). Runs the periodic Riccati
+  /// iteration from the prior in use: a window-boundary job (cost in docs/fusion.md), no
+  /// allocation. Returns false, keeping the gains in use, on a bad value or no convergence.
+  virtual bool retune(double r2, double r1) = 0;
   /// Forgets the history (after a gap); estimates already in the ring stay readable.
   virtual void reset() = 0;
   /// The periodic steady-state prior covariance at phase 0 (diagnostics; allocates).
@@ -67,6 +72,10 @@ struct SignalModel {
   Eigen::MatrixXd f, q;
 };
 [[nodiscard]] SignalModel joint_signal_model(const DenoiseParams& p, double fs2_hz);
+/// The same family at another order (8, 12 or 16) and ripple (0 dB: Butterworth), for the
+/// bench's reference rows (a flat band is the limit of Butterworth as the order grows).
+[[nodiscard]] SignalModel band_signal_model(int order, double ripple_db, double band_hz,
+                                            double rms, double fs2_hz);
 
 /// Builds it for p.denoise (steady_state, a band > 0; signal_rms sets the model's RMS,
 /// measurement_var the piezo's noise) and quartz noise variance var1, with a fixed lag of `lag`
@@ -74,5 +83,11 @@ struct SignalModel {
 /// > lag); throws std::invalid_argument as make_stage2 does.
 std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, double var1,
                                                        std::int64_t lag = 0, std::size_t ring = 0);
+
+/// The same denoiser over a given model (8, 12 or 16 states), piezo noise variance r2, quartz r1.
+std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided_model(const SignalModel& m, double r2,
+                                                             double r1, int ratio,
+                                                             std::int64_t lag = 0,
+                                                             std::size_t ring = 0);
 
 }  // namespace vibfuse::fusion::detail
