@@ -184,8 +184,8 @@ int run(const std::vector<std::string>& args) {
         const std::string suffix = "_butter" + std::to_string(order);
         for (const std::int64_t l : {std::int64_t{0}, std::int64_t{lag}}) {
           try {
-            const auto d = vibfuse::fusion::detail::make_quartz_aided_model(m, v2, var1, p.ratio,
-                                                                            l, l > 0 ? ring : 0);
+            const auto d = vibfuse::fusion::detail::make_quartz_aided_model(m, v2, var1, p.ratio, l,
+                                                                            l > 0 ? ring : 0);
             rows.push_back(Row{"rmse", (l > 0 ? "bound_lag" : "bound_causal") + suffix, band,
                                std::sqrt(d->model_error_var()), std::nullopt});
           } catch (const std::invalid_argument&) {

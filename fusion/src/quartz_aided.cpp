@@ -459,14 +459,14 @@ class QuartzAided final : public QuartzAidedDenoiser {
  private:
   Mat f_, q_;
   int ratio_;
-  std::vector<Vec> k_;  ///< piezo gain per phase (phase 0: after the quartz update)
+  std::vector<Vec> k_;      ///< piezo gain per phase (phase 0: after the quartz update)
   std::vector<Vec> k_new_;  ///< solve()'s work: the gains being computed
   // solve()'s work and results: per phase the filter's gain for a constant and its piezo
   // innovation, the quartz innovation; 1 / that gain per phase.
   std::vector<double> g_, e_piezo_;
   double e_quartz_ = 0.0;
   std::vector<double> inv_gain_;
-  std::vector<Mat> prior_;      ///< lag > 0: the periodic prior per phase (smoother design)
+  std::vector<Mat> prior_;  ///< lag > 0: the periodic prior per phase (smoother design)
   Vec kq_ = Vec::Zero(), k0_alone_ = Vec::Zero();
   Mat prior0_;
   double model_error_var_ = 0.0;
@@ -595,8 +595,8 @@ std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided(const ChannelParams& p, d
 }
 
 std::unique_ptr<QuartzAidedDenoiser> make_quartz_aided_model(const SignalModel& m, double r2,
-                                                             double r1, int ratio,
-                                                             std::int64_t lag, std::size_t ring) {
+                                                             double r1, int ratio, std::int64_t lag,
+                                                             std::size_t ring) {
   switch (m.f.rows()) {
     case 8:
       return std::make_unique<QuartzAided<8>>(m.f, m.q, r2, r1, ratio, lag, ring);

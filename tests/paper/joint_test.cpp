@@ -2,8 +2,8 @@
 // amplitude and time stamps of sines, gaps and a missing quartz (docs/fusion.md, "Joint fusion").
 
 #include <cmath>
-#include <cstdio>
 #include <complex>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 #include <random>
@@ -332,18 +332,19 @@ namespace {
 TEST(JointFusion, AutoNoiseRetunesTheBandLimitedDenoiserAfterAStepOfThePiezoNoise) {
   // A flat quartz and a 50 Hz band (the quartz-aided denoiser, paper-sec4's rates and noise)
   // with tones well inside the quartz band (near fs1 / 2 they would leak into the window
-  // observation the estimates come from, docs/fusion.md); the piezo's noise doubles at 60 s. Three channels see the same data: noise: auto (starting
-  // from the right levels), the configured levels kept (stale after the step), and the levels
-  // after the step configured from the start (the oracle for the second half). After the step
-  // the auto channel's denoiser must run with the new gains: its error as low as the oracle's,
-  // and below the stale one's.
+  // observation the estimates come from, docs/fusion.md); the piezo's noise doubles at 60 s. Three
+  // channels see the same data: noise: auto (starting from the right levels), the configured levels
+  // kept (stale after the step), and the levels after the step configured from the start (the
+  // oracle for the second half). After the step the auto channel's denoiser must run with the new
+  // gains: its error as low as the oracle's, and below the stale one's.
   fusion::ChannelParams p;
   p.fs2_hz = 10000.0;
   p.ratio = 50;
   p.denoise.signal_bandwidth_hz = 50.0;
   p.denoise.measurement_var = 0.01;
   p.drift.observation_var = 0.01 + 1e-4;
-  p.noise_window_s = 20.0;  // the two-equation estimate needs long windows with a window observation
+  p.noise_window_s =
+      20.0;  // the two-equation estimate needs long windows with a window observation
   auto pa = p;
   pa.noise = fusion::NoiseSource::automatic;
   auto po = p;

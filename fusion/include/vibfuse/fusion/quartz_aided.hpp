@@ -74,8 +74,8 @@ struct SignalModel {
 [[nodiscard]] SignalModel joint_signal_model(const DenoiseParams& p, double fs2_hz);
 /// The same family at another order (8, 12 or 16) and ripple (0 dB: Butterworth), for the
 /// bench's reference rows (a flat band is the limit of Butterworth as the order grows).
-[[nodiscard]] SignalModel band_signal_model(int order, double ripple_db, double band_hz,
-                                            double rms, double fs2_hz);
+[[nodiscard]] SignalModel band_signal_model(int order, double ripple_db, double band_hz, double rms,
+                                            double fs2_hz);
 
 /// Builds it for p.denoise (steady_state, a band > 0; signal_rms sets the model's RMS,
 /// measurement_var the piezo's noise) and quartz noise variance var1, with a fixed lag of `lag`
