@@ -2,6 +2,7 @@
 // the fused chain runs over many blocks after warm-up.
 
 #include <atomic>
+#include <cstdint>
 #include <cstdlib>
 #include <new>
 #include <vector>
@@ -9,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "vibfuse/fusion/channel.hpp"
+#include "vibfuse/fusion/quartz_aided.hpp"
 
 // GCC sees the replacement delete free() what the replacement new malloc()ed through inlined
 // std::allocator and cannot tell they pair up; they do.
@@ -134,6 +136,27 @@ TEST(Allocation, NoneAfterConstructionForTheJointMethod) {
             << "corner " << corner_hz << " lag " << lag_s << " q " << q;
       }
     }
+  }
+}
+
+TEST(Allocation, NoneWhenTheBandLimitedDenoiserRetunes) {
+  // noise: auto recomputes the periodic gains (and the smoother's tables) at a window boundary
+  // on the fusion thread: in the storage made at construction.
+  for (const std::int64_t lag : {std::int64_t{0}, std::int64_t{64}}) {
+    ChannelParams p;
+    p.ratio = 16;
+    p.fs2_hz = 3200.0;
+    p.denoise.signal_bandwidth_hz = 400.0;
+    const auto d = detail::make_quartz_aided(p, 1e-4, lag, lag > 0 ? 256 : 0);
+    const auto k_before = d->piezo_gain(3);
+    const std::size_t before = g_allocations.load();
+    const bool doubled = d->retune(4.0 * p.denoise.measurement_var, 1e-4);
+    const bool back = d->retune(p.denoise.measurement_var, 2e-4);
+    const std::size_t used = g_allocations.load() - before;
+    EXPECT_TRUE(doubled && back) << lag;
+    EXPECT_EQ(used, 0u) << "lag " << lag;
+    // The gains moved (a quartz twice as noisy: the piezo's gain grows).
+    EXPECT_GT((d->piezo_gain(3) - k_before).norm(), 1e-6 * k_before.norm()) << lag;
   }
 }
 
