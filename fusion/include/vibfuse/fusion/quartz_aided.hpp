@@ -3,9 +3,10 @@
 // signal"): a model of the vibration as white noise through an 8th-order Chebyshev type-I
 // low-pass (1 dB ripple) with its passband edge at the configured band, measured by the
 // drift-corrected piezo every sample and by the quartz every r-th sample, with periodic
-// steady-state gains (period r) computed once by iterating the Riccati recursion over one period
-// until it repeats, and with a lag L > 0 a fixed-lag smoother of the same model (its steady-state
-// gains per phase and lag, computed at construction). Public for tests and benchmarks, like
+// steady-state gains (period r) computed at construction, and again by retune() when noise: auto
+// adopts new levels, by iterating the Riccati recursion over one period until it repeats, and
+// with a lag L > 0 a fixed-lag smoother of the same model (its steady-state gains per phase and
+// lag, recomputed with them). Public for tests and benchmarks, like
 // stages.hpp; the daemon uses Channel only.
 
 #include <cstdint>
