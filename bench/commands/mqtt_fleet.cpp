@@ -33,6 +33,7 @@
 #include "command.hpp"
 #include "vibfuse/mqtt/publisher.hpp"
 #include "vibfuse/outputs/events.hpp"
+#include "vibfuse/outputs/indicator_series.hpp"
 #include "vibfuse/recorder/wav.hpp"
 
 namespace {
@@ -129,7 +130,6 @@ struct Gateway {
                                   "envelope_rms_m_s2"};
     std::mt19937 rng(static_cast<unsigned>(id));
     std::uniform_real_distribution<double> u(0.1, 10.0);
-    auto& ind = prometheus::BuildGauge().Name("vibfuse_indicator_value").Help("x").Register(*reg);
     auto& run = prometheus::BuildGauge().Name("vibfuse_machine_running").Help("x").Register(*reg);
     auto& other = prometheus::BuildGauge().Name("vibfuse_other").Help("x").Register(*reg);
     for (int c = 0; c < channels; ++c) {
@@ -140,10 +140,17 @@ struct Gateway {
       info.labels = {{"machine", "m" + std::to_string(c / 4)}, {"point", "p" + std::to_string(c)}};
       ctx.channels.push_back(info);
       prometheus::Labels l{{"channel", info.name}, {"machine", info.labels["machine"]}};
+      // The monitoring publisher's per-indicator families, in base units (docs/metrics.md).
       for (const char* n : names) {
+        const auto s = vibfuse::outputs::indicator_series(n);
         auto ll = l;
-        ll["indicator"] = n;
-        ind.Add(ll).Set(u(rng));
+        if (!s->label_key.empty()) ll[s->label_key] = s->label_value;
+        prometheus::BuildGauge()
+            .Name(s->value_family())
+            .Help("x")
+            .Register(*reg)
+            .Add(ll)
+            .Set(u(rng) / s->per_base);
       }
       run.Add(l).Set(1);
       // The daemon's registry also holds baselines, alarm states, thresholds and channel series

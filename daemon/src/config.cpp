@@ -360,7 +360,7 @@ void parse_labels(ChannelConfig& ch, const Context& c) {
     // The daemon's and the monitoring publisher's own label names (docs/metrics.md).
     if (key == "channel" || key == "stream" || key == "reason" || key == "source" ||
         key == "publisher" || key == "indicator" || key == "alarm" || key == "level" ||
-        key == "defect" || key == "sensor" || key == "state") {
+        key == "defect" || key == "band" || key == "sensor" || key == "state") {
       kc.error(kv.first, "'" + key + "' is set by the daemon and cannot be a static label");
       continue;
     }

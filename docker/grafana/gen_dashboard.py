@@ -9,7 +9,6 @@ import pathlib
 
 DS = {"type": "prometheus", "uid": "vibfuse-prometheus"}
 CH = '{channel=~"$channel"}'
-CHI = '{channel=~"$channel", indicator=~"$indicator"}'
 panels = []
 y = 0
 
@@ -76,34 +75,43 @@ timeline_opts = {"showValue": "auto", "mergeValues": True, "rowHeight": 0.8,
 
 # ---- per channel ----
 row("Condition of $channel")
-panel("Indicators against alarm levels", "timeseries", [
-    (f'vibfuse_indicator_value{CHI}', "{{channel}} {{indicator}}"),
-    (f'vibfuse_indicator_baseline{CHI}', "{{channel}} {{indicator}} baseline"),
-    (f'vibfuse_alarm_threshold{CHI}', "{{channel}} {{indicator}} {{level}} level"),
-], 0, 16, 9, desc="Condition indicators chosen with $indicator (unit: the indicator label's "
-                  "suffix), their learnt baselines and, dashed, the alert/danger levels of their "
-                  "alarms (vibfuse_alarm_threshold).",
-      overrides=[dashed])
 panel("Alarm state", "state-timeline", [
     (f'vibfuse_alarm_state{CH}', "{{channel}} {{alarm}}"),
     (f'vibfuse_machine_running{CH}', "{{channel}} machine running"),
     (f'vibfuse_alarms_suppressed{CH}', "{{channel}} vibration alarms suppressed"),
-], 16, 8, 9, mappings=STATE3, options=timeline_opts,
+], 0, 24, 7, mappings=STATE3, options=timeline_opts,
       thresholds=[{"color": "green", "value": None}, {"color": "orange", "value": 1},
                   {"color": "red", "value": 2}],
       desc="0 normal, 1 alert, 2 danger (sensor-health alarms are 0/1). Machine running: 1 "
            "running. Suppressed: 1 while a sensor fault holds the vibration alarms.")
-y += 9
-# One panel per indicator, so each is drawn on its own scale against its own levels.
-panel("$indicator against its alarm levels", "timeseries", [
-    (f'vibfuse_indicator_value{{channel=~"$channel", indicator="$indicator"}}',
-     "{{channel}} {{indicator}}"),
-    (f'vibfuse_alarm_threshold{{channel=~"$channel", indicator="$indicator"}}',
-     "{{channel}} {{level}} level"),
-], 0, 8, 8, overrides=[dashed], repeat="indicator",
-      desc="The indicator (unit: its name's suffix) and, dashed, its alarm's alert and danger "
-           "levels; indicators without an alarm show no levels.")
-y += 8
+y += 7
+# One panel per indicator family (base units, one unit per family: docs/metrics.md, "Indicator
+# families"), each with its baseline and, dashed, its alarm levels. (title, stem, unit in the
+# family name, Grafana unit, factor shown, extra legend): velocity is exported in m/s and shown in
+# mm/s, the ISO 10816-3 unit, so its queries scale by 1000 into Grafana's mm/s unit; displacement
+# uses Grafana's metre unit, which picks mm or µm by itself.
+INDICATORS = [
+    ("Velocity RMS (ISO 10816-3)", "vibfuse_velocity_rms", "meters_per_second", "velocitymms", 1000, ""),
+    ("Velocity peak", "vibfuse_velocity_peak", "meters_per_second", "velocitymms", 1000, ""),
+    ("Acceleration RMS", "vibfuse_acceleration_rms", "meters_per_second_squared", "accMS2", 1, ""),
+    ("Acceleration peak-to-peak", "vibfuse_acceleration_peak_to_peak", "meters_per_second_squared", "accMS2", 1, ""),
+    ("Displacement peak-to-peak", "vibfuse_displacement_peak_to_peak", "meters", "lengthm", 1, ""),
+    ("Kurtosis", "vibfuse_kurtosis", "ratio", "none", 1, ""),
+    ("Crest factor", "vibfuse_crest_factor", "ratio", "none", 1, ""),
+    ("Envelope RMS (bearings)", "vibfuse_envelope_rms", "meters_per_second_squared", "accMS2", 1, ""),
+    ("Band RMS", "vibfuse_band_acceleration_rms", "meters_per_second_squared", "accMS2", 1, " {{band}}"),
+]
+for i, (title, stem, unit, gunit, k, extra) in enumerate(INDICATORS):
+    scale = f" * {k}" if k != 1 else ""
+    panel(title, "timeseries", [
+        (f'{stem}_{unit}{CH}{scale}', "{{channel}}" + extra),
+        (f'{stem}_baseline_{unit}{CH}{scale}', "{{channel}}" + extra + " baseline {{state}}"),
+        (f'{stem}_threshold_{unit}{CH}{scale}', "{{channel}}" + extra + " {{level}} level"),
+    ], 8 * (i % 3), 8, 8, unit=gunit, overrides=[dashed],
+          desc=f"{stem}_{unit}, its baseline and, dashed, its alarm's alert and danger levels "
+               "(none without an alarm).")
+    if i % 3 == 2:
+        y += 8
 panel("Fused RMS and peak", "timeseries", [
     (f'vibfuse_channel_fused_rms_meters_per_second_squared{CH}', "{{channel}} RMS"),
     (f'vibfuse_channel_fused_peak_meters_per_second_squared{CH}', "{{channel}} peak"),
@@ -197,11 +205,6 @@ dash = {
         "name": "channel", "label": "channel", "type": "query", "datasource": DS,
         "query": {"query": "label_values(vibfuse_channel_degraded, channel)", "refId": "ch"},
         "definition": "label_values(vibfuse_channel_degraded, channel)",
-        "includeAll": True, "multi": True, "allValue": ".*", "refresh": 2,
-        "current": {"text": "All", "value": "$__all"}}, {
-        "name": "indicator", "label": "indicator", "type": "query", "datasource": DS,
-        "query": {"query": "label_values(vibfuse_alarm_threshold, indicator)", "refId": "ind"},
-        "definition": "label_values(vibfuse_alarm_threshold, indicator)",
         "includeAll": True, "multi": True, "allValue": ".*", "refresh": 2,
         "current": {"text": "All", "value": "$__all"}}]},
     "annotations": {"list": [{

@@ -4,16 +4,16 @@ if(NOT TARGET vibfuse::acquisition)
   return()
 endif()
 vibfuse_add_test(acquisition_tests
-  SOURCES test_queue.cpp test_writer.cpp test_host.cpp test_plugin_metrics.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
+  SOURCES queue_test.cpp writer_test.cpp host_test.cpp plugin_metrics_test.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
   DEPS vibfuse::acquisition
   LABELS acquisition)
 vibfuse_add_test(acquisition_stress
-  SOURCES test_stress.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
+  SOURCES stress_test.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
   DEPS vibfuse::acquisition
   LABELS acquisition tsan)
 if(TARGET vibfuse::source_simulated)
   vibfuse_add_test(acquisition_simulated_tests
-    SOURCES test_simulated.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
+    SOURCES simulated_test.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
     DEPS vibfuse::source_simulated vibfuse::scenarios
     LABELS acquisition)
 endif()
@@ -26,7 +26,7 @@ if(TARGET vibfuse::metrics AND TARGET vibfuse::source_modbus AND TARGET vibfuse:
   # The exporter of the plugin-metrics hook (outputs/metrics), linted with the real plugins'
   # declarations.
   vibfuse_add_test(acquisition_metrics_tests
-    SOURCES test_metrics_export.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
+    SOURCES metrics_export_test.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
     DEPS vibfuse::acquisition vibfuse::metrics vibfuse::source_modbus vibfuse::source_can
     LABELS acquisition)
 endif()

@@ -42,3 +42,8 @@ vibfuse_add_test(monitoring_footprint_test
   SOURCES footprint_test.cpp
   DEPS vibfuse::alarms prometheus-cpp::core Threads::Threads
   LABELS alarms)
+# Indicator families in base units (docs/metrics.md, "Indicator families") and their inverse.
+vibfuse_add_test(indicator_series_test
+  SOURCES indicator_series_test.cpp
+  DEPS vibfuse::alarms prometheus-cpp::core
+  LABELS alarms)

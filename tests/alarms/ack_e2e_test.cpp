@@ -143,19 +143,18 @@ TEST(AlarmAcknowledge, HttpPostReleasesALatchedAlarmThroughTheEventBus) {
 
   const std::map<std::string, std::string> rule{{"channel", "pump1"},
                                                 {"alarm", "acceleration_rms_m_s2"}};
-  const std::map<std::string, std::string> rms{{"channel", "pump1"},
-                                               {"indicator", "acceleration_rms_m_s2"}};
+  const std::map<std::string, std::string> rms{{"channel", "pump1"}};
+  const std::string rms_family = "vibfuse_acceleration_rms_meters_per_second_squared";
   const std::map<std::string, std::string> pump1{{"channel", "pump1"}};
   ASSERT_TRUE(wait_for([&] { return metric(registry, "vibfuse_alarm_state", rule) == 1.0; }))
       << "the alarm never rose";
-  EXPECT_NEAR(metric(registry, "vibfuse_indicator_value", rms), 2.0 / std::sqrt(2.0), 0.01);
+  EXPECT_NEAR(metric(registry, rms_family, rms), 2.0 / std::sqrt(2.0), 0.01);
 
   // Vibration drops; the indicator follows, the latched state does not, even 6 s of signal (3x
   // the off-delay) later.
   amplitude = 0.5;
-  ASSERT_TRUE(wait_for([&] {
-    return std::abs(metric(registry, "vibfuse_indicator_value", rms) - 0.5 / std::sqrt(2.0)) < 0.01;
-  }));
+  ASSERT_TRUE(wait_for(
+      [&] { return std::abs(metric(registry, rms_family, rms) - 0.5 / std::sqrt(2.0)) < 0.01; }));
   const std::int64_t low_from = fed_samples.load();
   ASSERT_TRUE(
       wait_for([&] { return fed_samples.load() > low_from + static_cast<std::int64_t>(6 * fs); }));

@@ -82,16 +82,16 @@ TEST(MonitoringPublisherStates, StatesBaselinesCaptureRequestsAndRelearn) {
 
   EXPECT_EQ(metric(registry, "vibfuse_machine_state", {{"state", "fast"}}), 1.0);
   EXPECT_EQ(metric(registry, "vibfuse_machine_state", {{"state", "slow"}}), 0.0);
-  const double v_slow = 0.2 / (2 * std::numbers::pi * 20.0) / std::sqrt(2.0) * 1e3;
-  const double base_slow = metric(registry, "vibfuse_indicator_baseline",
-                                  {{"indicator", "velocity_rms_mm_s"}, {"state", "slow"}});
+  // Exported in m/s (docs/metrics.md, "Indicator families"); the rules work in mm/s.
+  const double v_slow = 0.2 / (2 * std::numbers::pi * 20.0) / std::sqrt(2.0);
+  const std::string base_family = "vibfuse_velocity_rms_baseline_meters_per_second";
+  const double base_slow = metric(registry, base_family, {{"state", "slow"}});
   EXPECT_NEAR(base_slow, v_slow, 0.02 * v_slow);
-  // The levels in effect are the fast state's: its baseline + 0.25 x 2.8.
-  const double base_fast = metric(registry, "vibfuse_indicator_baseline",
-                                  {{"indicator", "velocity_rms_mm_s"}, {"state", "fast"}});
-  EXPECT_NEAR(metric(registry, "vibfuse_alarm_threshold",
-                     {{"indicator", "velocity_rms_mm_s"}, {"level", "alert"}}),
-              base_fast + 0.7, 1e-9);
+  // The levels in effect are the fast state's: its baseline + 0.25 x 2.8 mm/s.
+  const double base_fast = metric(registry, base_family, {{"state", "fast"}});
+  EXPECT_NEAR(
+      metric(registry, "vibfuse_velocity_rms_threshold_meters_per_second", {{"level", "alert"}}),
+      base_fast + 0.7e-3, 1e-12);
 
   // The capture requests: one at the start of each state (the interval is 30 s: none).
   std::vector<outputs::Event> requests;
@@ -117,11 +117,11 @@ TEST(MonitoringPublisherStates, StatesBaselinesCaptureRequestsAndRelearn) {
   bus.publish(relearn);
   const auto until2 = std::chrono::steady_clock::now() + 5s;
   while (std::chrono::steady_clock::now() < until2 &&
-         metric(registry, "vibfuse_baseline_learning_progress", {{"state", "slow"}}) != 0.0) {
+         metric(registry, "vibfuse_baseline_learning_progress_ratio", {{"state", "slow"}}) != 0.0) {
     std::this_thread::sleep_for(5ms);
   }
-  EXPECT_EQ(metric(registry, "vibfuse_baseline_learning_progress", {{"state", "slow"}}), 0.0);
-  EXPECT_TRUE(std::isnan(metric(registry, "vibfuse_indicator_baseline", {{"state", "slow"}})));
+  EXPECT_EQ(metric(registry, "vibfuse_baseline_learning_progress_ratio", {{"state", "slow"}}), 0.0);
+  EXPECT_TRUE(std::isnan(metric(registry, base_family, {{"state", "slow"}})));
   stop.request_stop();
   host.join();
   const auto stored = load_baselines(file);

@@ -111,8 +111,9 @@ TEST(MonitoringPublisher, IndicatorsAlarmsMetricsAndWebhook) {
     if (metric(registry, "vibfuse_alarm_state", alarm) == 2.0) {
       state = 2.0;
       transitions = metric(registry, "vibfuse_alarm_transitions_total", alarm);
-      velocity = metric(registry, "vibfuse_indicator_value",
-                        {{"channel", "pump1"}, {"indicator", "velocity_rms_mm_s"}});
+      // Exported in m/s (docs/metrics.md, "Indicator families").
+      velocity =
+          1e3 * metric(registry, "vibfuse_velocity_rms_meters_per_second", {{"channel", "pump1"}});
     }
     {
       std::lock_guard<std::mutex> l(mu);

@@ -83,11 +83,16 @@ TEST_F(Keeper, BaselinesSurviveARestartAndAReload) {
     k.load();  // no file yet
     learn(m, k);
     ASSERT_TRUE(m.learner(0, 1).done());
-    EXPECT_EQ(metric(reg, "vibfuse_indicator_baseline", {{"state", "full_load"}}), 1.0);
-    EXPECT_EQ(metric(reg, "vibfuse_indicator_baseline", {{"state", "half_load"}}), 0.4);
+    EXPECT_DOUBLE_EQ(
+        metric(reg, "vibfuse_velocity_rms_baseline_meters_per_second", {{"state", "full_load"}}),
+        1.0e-3);  // m/s
+    EXPECT_DOUBLE_EQ(
+        metric(reg, "vibfuse_velocity_rms_baseline_meters_per_second", {{"state", "half_load"}}),
+        0.4e-3);
     EXPECT_EQ(metric(reg, "vibfuse_machine_state", {{"state", "half_load"}}), 1.0);
     EXPECT_EQ(metric(reg, "vibfuse_machine_state", {{"state", "full_load"}}), 0.0);
-    EXPECT_EQ(metric(reg, "vibfuse_baseline_learning_progress", {{"state", "full_load"}}), 1.0);
+    EXPECT_EQ(metric(reg, "vibfuse_baseline_learning_progress_ratio", {{"state", "full_load"}}),
+              1.0);
     k.maybe_save(true);  // what the publisher does when it stops
   }
   ASSERT_EQ(load_baselines(path).status, BaselineLoad::kLoaded);
@@ -101,7 +106,9 @@ TEST_F(Keeper, BaselinesSurviveARestartAndAReload) {
   ASSERT_TRUE(m.learner(0, 1).done());
   EXPECT_DOUBLE_EQ(m.learner(0, 1).median(), 1.0);
   EXPECT_DOUBLE_EQ(m.learner(0, 0).median(), 0.4);
-  EXPECT_EQ(metric(reg, "vibfuse_indicator_baseline", {{"state", "half_load"}}), 0.4);
+  EXPECT_DOUBLE_EQ(
+      metric(reg, "vibfuse_velocity_rms_baseline_meters_per_second", {{"state", "half_load"}}),
+      0.4e-3);
   EXPECT_EQ(metric(reg, "vibfuse_baseline_file_refused", {}), 0.0);
 }
 

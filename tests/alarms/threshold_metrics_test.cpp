@@ -1,8 +1,10 @@
-// The alarm levels are exported as vibfuse_alarm_threshold{channel, <static labels>, indicator,
-// level} so a dashboard can draw them beside the indicator, and every other per-channel series of
-// the publisher carries the same static labels (names the publisher sets itself win). The expected
-// values are the configured levels and the ISO 10816-3 group 2 rigid zone boundaries (2.8 / 4.5
-// mm/s, the standard's table); the exposition of the whole monitoring publisher must pass promtool.
+// The alarm levels are exported per indicator in base units, e.g.
+// vibfuse_velocity_rms_threshold_meters_per_second{channel, <static labels>, level}
+// (docs/metrics.md, "Indicator families"), so a dashboard can draw them beside the indicator, and
+// every other per-channel series of the publisher carries the same static labels (names the
+// publisher sets itself win). The expected values are the configured levels and the ISO 10816-3
+// group 2 rigid zone boundaries (2.8 / 4.5 mm/s, the standard's table, so 0.0028 / 0.0045 m/s); the
+// exposition of the whole monitoring publisher must pass promtool.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <prometheus/registry.h>
@@ -58,7 +60,8 @@ TEST(AlarmThresholdMetrics, EveryLevelIsExportedWithTheChannelLabelsAndPassesPro
   std::thread t([&] { pub->run(ctx); });
   // The families are registered when run() starts; wait for them (bounded), then stop.
   std::string text;
-  for (int i = 0; i < 400 && text.find("vibfuse_alarm_threshold{") == std::string::npos; ++i) {
+  for (int i = 0; i < 400 && text.find("vibfuse_kurtosis_threshold_ratio{") == std::string::npos;
+       ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
     text = exposition(registry);
   }
@@ -68,21 +71,21 @@ TEST(AlarmThresholdMetrics, EveryLevelIsExportedWithTheChannelLabelsAndPassesPro
 
   // prometheus-cpp sorts labels by name; the static label "level" yields to ours.
   using testing::HasSubstr;
-  const std::string p = "vibfuse_alarm_threshold{channel=\"pump1\",indicator=\"";
-  EXPECT_THAT(
-      text,
-      HasSubstr(p + "velocity_rms_mm_s\",level=\"alert\",machine=\"pump\",point=\"de\"} 2.8\n"));
-  EXPECT_THAT(
-      text,
-      HasSubstr(p + "velocity_rms_mm_s\",level=\"danger\",machine=\"pump\",point=\"de\"} 4.5\n"));
-  EXPECT_THAT(text, HasSubstr(p + "kurtosis\",level=\"alert\",machine=\"pump\",point=\"de\"} 5\n"));
-  EXPECT_THAT(text,
-              HasSubstr(p + "kurtosis\",level=\"danger\",machine=\"pump\",point=\"de\"} 8\n"));
-  EXPECT_THAT(text,
-              HasSubstr(p + "crest_factor\",level=\"alert\",machine=\"pump\",point=\"de\"} 6\n"));
-  EXPECT_THAT(text, testing::Not(HasSubstr(p + "crest_factor\",level=\"danger\"")));
-  EXPECT_THAT(text, testing::Not(HasSubstr("indicator=\"stream_stalled\"")));  // health: no level
-  EXPECT_THAT(text, HasSubstr("# TYPE vibfuse_alarm_threshold gauge\n"));
+  const std::string c = "{channel=\"pump1\",level=\"";
+  const std::string v = "vibfuse_velocity_rms_threshold_meters_per_second" + c;
+  const std::string k = "vibfuse_kurtosis_threshold_ratio" + c;
+  const std::string cf = "vibfuse_crest_factor_threshold_ratio" + c;
+  EXPECT_THAT(text, HasSubstr(v + "alert\",machine=\"pump\",point=\"de\"} 0.0028\n"));
+  EXPECT_THAT(text, HasSubstr(v + "danger\",machine=\"pump\",point=\"de\"} 0.0045\n"));
+  EXPECT_THAT(text, HasSubstr(k + "alert\",machine=\"pump\",point=\"de\"} 5\n"));
+  EXPECT_THAT(text, HasSubstr(k + "danger\",machine=\"pump\",point=\"de\"} 8\n"));
+  EXPECT_THAT(text, HasSubstr(cf + "alert\",machine=\"pump\",point=\"de\"} 6\n"));
+  EXPECT_THAT(text, testing::Not(HasSubstr(cf + "danger\"")));
+  EXPECT_THAT(text, testing::Not(HasSubstr("stream_stalled_threshold")));  // health: no level
+  EXPECT_THAT(text, HasSubstr("# TYPE vibfuse_velocity_rms_threshold_meters_per_second gauge\n"));
+  // The old mixed-unit families are gone.
+  EXPECT_THAT(text, testing::Not(HasSubstr("vibfuse_indicator_value")));
+  EXPECT_THAT(text, testing::Not(HasSubstr("vibfuse_alarm_threshold")));
 
   // Every per-channel series (indicator values and baselines, alarm states and transitions,
   // running, suppressed, thresholds, ...) carries the static labels; none the colliding ones.
@@ -98,13 +101,15 @@ TEST(AlarmThresholdMetrics, EveryLevelIsExportedWithTheChannelLabelsAndPassesPro
     EXPECT_THAT(line, testing::Not(HasSubstr("\"ignored\"")));
   }
   for (const char* f :
-       {"vibfuse_indicator_value", "vibfuse_indicator_baseline", "vibfuse_alarm_state",
+       {"vibfuse_velocity_rms_meters_per_second", "vibfuse_velocity_rms_baseline_meters_per_second",
+        "vibfuse_acceleration_rms_meters_per_second_squared",
+        "vibfuse_displacement_peak_to_peak_meters", "vibfuse_kurtosis_ratio", "vibfuse_alarm_state",
         "vibfuse_alarm_transitions_total", "vibfuse_machine_running", "vibfuse_alarms_suppressed",
-        "vibfuse_alarm_threshold", "vibfuse_alarm_acknowledgements_total",
+        "vibfuse_velocity_rms_threshold_meters_per_second", "vibfuse_alarm_acknowledgements_total",
         "vibfuse_shaft_speed_hz"}) {
     EXPECT_GT(per_family[f], 0) << f;
   }
-  EXPECT_THAT(text, HasSubstr("vibfuse_indicator_value{channel=\"pump1\",indicator=\"kurtosis\","
+  EXPECT_THAT(text, HasSubstr("vibfuse_kurtosis_ratio{channel=\"pump1\","
                               "machine=\"pump\",point=\"de\"} Nan\n"));
   EXPECT_THAT(text, HasSubstr("vibfuse_alarm_state{alarm=\"kurtosis\",channel=\"pump1\","
                               "machine=\"pump\",point=\"de\"} 0\n"));

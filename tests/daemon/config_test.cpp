@@ -163,36 +163,58 @@ TEST(DaemonConfig, EmptyChannelListIsReported) {
   EXPECT_EQ(d->mark.line, where(text, "[]").line);
 }
 
-TEST(DaemonConfig, NonIntegerRateRatioIsReportedAtRatio) {
-  // 25600 / 300 = 85.33: not an integer, whatever `ratio` says.
-  const std::string text = replace(kGood, "rate_hz: 200", "rate_hz: 300");
+// Bad files of one shape: one edit of kGood, one error at a key, at the position of the edited
+// text, with a message that names the problem.
+struct BadEdit {
+  const char* name;
+  const char* from;  // text in kGood
+  const char* to;    // replaced by
+  const char* key;   // key path of the error
+  const char* at;    // the error's line (and column, if check_column) is where this text is
+  bool check_column;
+  const char* message;  // part of the error message
+};
+
+class BadConfigEdit : public ::testing::TestWithParam<BadEdit> {};
+
+TEST_P(BadConfigEdit, IsReportedAtItsKeyAndPosition) {
+  const BadEdit& c = GetParam();
+  const std::string text = replace(kGood, c.from, c.to);
   const auto r = load(text);
   EXPECT_FALSE(r.cfg);
-  const auto* d = find(r, "channels[0].ratio");
+  const auto* d = find(r, c.key);
   ASSERT_NE(d, nullptr) << all(r);
-  EXPECT_EQ(d->mark.line, where(text, "ratio: 128").line);
-  EXPECT_NE(d->message.find("not an integer"), std::string::npos) << d->message;
+  const Pos p = where(text, c.at);
+  EXPECT_EQ(d->mark.line, p.line) << all(r);
+  if (c.check_column) EXPECT_EQ(d->mark.column, p.column) << all(r);
+  EXPECT_NE(d->message.find(c.message), std::string::npos) << d->message;
 }
 
-TEST(DaemonConfig, RatioMustMatchTheRates) {
-  const std::string text = replace(kGood, "ratio: 128", "ratio: 100");
-  const auto r = load(text);
-  EXPECT_FALSE(r.cfg);
-  const auto* d = find(r, "channels[0].ratio");
-  ASSERT_NE(d, nullptr) << all(r);
-  EXPECT_NE(d->message.find("= 128"), std::string::npos) << d->message;
-}
-
-TEST(DaemonConfig, FractionalRatioLiteralIsATypeError) {
-  const std::string text = replace(kGood, "ratio: 128", "ratio: 128.5");
-  const auto r = load(text);
-  EXPECT_FALSE(r.cfg);
-  const auto* d = find(r, "channels[0].ratio");
-  ASSERT_NE(d, nullptr) << all(r);
-  EXPECT_EQ(d->mark.line, where(text, "128.5").line);
-  EXPECT_EQ(d->mark.column, where(text, "128.5").column);
-  EXPECT_NE(d->message.find("integer"), std::string::npos);
-}
+INSTANTIATE_TEST_SUITE_P(
+    DaemonConfig, BadConfigEdit,
+    ::testing::Values(
+        // 25600 / 300 = 85.33: not an integer, whatever `ratio` says.
+        BadEdit{"NonIntegerRateRatio", "rate_hz: 200", "rate_hz: 300", "channels[0].ratio",
+                "ratio: 128", false, "not an integer"},
+        BadEdit{"RatioMustMatchTheRates", "ratio: 128", "ratio: 100", "channels[0].ratio",
+                "ratio: 100", false, "= 128"},
+        BadEdit{"FractionalRatioLiteral", "ratio: 128", "ratio: 128.5", "channels[0].ratio",
+                "128.5", true, "integer"},
+        BadEdit{"ChannelMustReferenceDeclaredStreams", "high: hi", "high: nope", "channels[0].high",
+                "nope", false, "'nope'"},
+        BadEdit{"DuplicateNameAtTheSecond", "  - name: lo\n", "  - name: hi\n", "streams[1].name",
+                "  - name: hi\n    rate_hz", false, "duplicate"},
+        BadEdit{"UnknownSourceTypeListsKnownTypes", "type: fake", "type: fak", "sources[0].type",
+                "fak\n", false, "known: fake"},
+        BadEdit{"PluginSettingsValidatedByThePlugin", "      streams: [hi, lo]",
+                "      stream: [hi, lo]", "sources[0].settings.stream", "stream: [hi", true,
+                "unknown"},
+        // Label names the daemon and the monitoring publisher set themselves (docs/metrics.md).
+        BadEdit{"ReservedStaticLabelBand", "machine: m1", "band: m1", "channels[0].labels.band",
+                "band: m1", true, "set by the daemon"},
+        BadEdit{"ReservedStaticLabelIndicator", "machine: m1", "indicator: m1",
+                "channels[0].labels.indicator", "indicator: m1", true, "set by the daemon"}),
+    [](const ::testing::TestParamInfo<BadEdit>& i) { return std::string(i.param.name); });
 
 /// kGood with `fusion: <settings>` on its channel.
 std::string with_fusion(const std::string& settings) {
@@ -262,16 +284,6 @@ TEST(DaemonConfig, NoiseAutoMapsOntoTheChannelAndBadValuesAreReportedAtTheirKey)
   EXPECT_NE(dw->message.find("noise_window_s"), std::string::npos) << dw->message;
 }
 
-TEST(DaemonConfig, ChannelMustReferenceDeclaredStreams) {
-  const std::string text = replace(kGood, "high: hi", "high: nope");
-  const auto r = load(text);
-  EXPECT_FALSE(r.cfg);
-  const auto* d = find(r, "channels[0].high");
-  ASSERT_NE(d, nullptr) << all(r);
-  EXPECT_EQ(d->mark.line, where(text, "nope").line);
-  EXPECT_NE(d->message.find("'nope'"), std::string::npos);
-}
-
 TEST(DaemonConfig, EachStreamNeedsExactlyOneSource) {
   // Two sources feed `hi`.
   std::string twice = replace(kGood, "streams:\n  - name: hi",
@@ -299,35 +311,6 @@ TEST(DaemonConfig, EachStreamNeedsExactlyOneSource) {
   d = find(r, "sources[0].settings");
   ASSERT_NE(d, nullptr) << all(r);
   EXPECT_NE(d->message.find("'extra'"), std::string::npos);
-}
-
-TEST(DaemonConfig, DuplicateNamesAreReportedAtTheSecond) {
-  const std::string text = replace(kGood, "  - name: lo\n", "  - name: hi\n");
-  const auto r = load(text);
-  EXPECT_FALSE(r.cfg);
-  const auto* d = find(r, "streams[1].name");
-  ASSERT_NE(d, nullptr) << all(r);
-  EXPECT_NE(d->message.find("duplicate"), std::string::npos);
-  EXPECT_EQ(d->mark.line, where(text, "  - name: hi\n    rate_hz").line);
-}
-
-TEST(DaemonConfig, UnknownSourceTypeListsKnownTypes) {
-  const std::string text = replace(kGood, "type: fake", "type: fak");
-  const auto r = load(text);
-  EXPECT_FALSE(r.cfg);
-  const auto* d = find(r, "sources[0].type");
-  ASSERT_NE(d, nullptr) << all(r);
-  EXPECT_EQ(d->mark.line, where(text, "fak\n").line);
-  EXPECT_NE(d->message.find("known: fake"), std::string::npos) << d->message;
-}
-
-TEST(DaemonConfig, PluginSettingsAreValidatedByThePlugin) {
-  const std::string text = replace(kGood, "      streams: [hi, lo]", "      stream: [hi, lo]");
-  const auto r = load(text);
-  EXPECT_FALSE(r.cfg);
-  const auto* d = find(r, "sources[0].settings.stream");
-  ASSERT_NE(d, nullptr) << all(r);
-  EXPECT_EQ(d->mark.line, where(text, "stream: [hi").line);
 }
 
 TEST(DaemonConfig, BadLabelAndBadListenAreReported) {

@@ -103,6 +103,20 @@ logging: {{level: info, journal: "off"}}
 """
 
 
+# docs/metrics.md's rename table, for the fixed indicators: family -> (indicator, units per base).
+INDICATOR_FAMILIES = {
+    "vibfuse_acceleration_rms_meters_per_second_squared": ("acceleration_rms_m_s2", 1.0),
+    "vibfuse_acceleration_peak_meters_per_second_squared": ("acceleration_peak_m_s2", 1.0),
+    "vibfuse_acceleration_peak_to_peak_meters_per_second_squared": ("acceleration_pk2pk_m_s2", 1.0),
+    "vibfuse_crest_factor_ratio": ("crest_factor", 1.0),
+    "vibfuse_kurtosis_ratio": ("kurtosis", 1.0),
+    "vibfuse_velocity_rms_meters_per_second": ("velocity_rms_mm_s", 1e3),
+    "vibfuse_velocity_peak_meters_per_second": ("velocity_peak_mm_s", 1e3),
+    "vibfuse_displacement_peak_to_peak_meters": ("displacement_pk2pk_um", 1e6),
+    "vibfuse_envelope_rms_meters_per_second_squared": ("envelope_rms_m_s2", 1.0),
+}
+
+
 def samples(text, name):
     """Every sample of `name`: list of (labels dict, value)."""
     out = []
@@ -325,15 +339,19 @@ class MqttTest(unittest.TestCase):
             self.assertEqual(last["channel"], ch)
             self.assertEqual(last["labels"]["machine"], "rig")
             n = 0
-            for labels, v in samples(text, "vibfuse_indicator_value"):
-                if labels.get("channel") != ch:
-                    continue
-                got = last["indicators"][labels["indicator"]]["value"]
-                if v != v:  # NaN in /metrics: null in JSON
-                    self.assertIsNone(got)
-                else:
-                    self.assertAlmostEqual(got, v, delta=1e-9 * max(1.0, abs(v)))
-                n += 1
+            # /metrics has one family per indicator in base units (docs/metrics.md, "Indicator
+            # families"); the uplink keeps the indicator names and their units.
+            for family, (indicator, per_base) in INDICATOR_FAMILIES.items():
+                for labels, v in samples(text, family):
+                    if labels.get("channel") != ch:
+                        continue
+                    got = last["indicators"][indicator]["value"]
+                    if v != v:  # NaN in /metrics: null in JSON
+                        self.assertIsNone(got)
+                    else:
+                        want = v * per_base
+                        self.assertAlmostEqual(got, want, delta=1e-9 * max(1.0, abs(want)))
+                    n += 1
             self.assertGreater(n, 3)
             self.assertEqual(last["indicators"]["acceleration_rms_m_s2"]["unit"], "m/s^2")
         # Alarms: one message per transition counted in /metrics.

@@ -1,5 +1,5 @@
 vibfuse_add_test(recorder_tests
-  SOURCES test_recorder.cpp
+  SOURCES recorder_test.cpp
   DEPS vibfuse::recorder prometheus-cpp::core
   LABELS recorder)
 # The alarm -> event capture path across two publishers (monitoring and recorder).

@@ -34,11 +34,20 @@ struct Fixture {
     return v;
   }
   Fixture() {
-    auto& ind =
-        prometheus::BuildGauge().Name("vibfuse_indicator_value").Help("h").Register(registry);
-    ind.Add({{"channel", "mill.de.x"}, {"indicator", "velocity_rms_mm_s"}}).Set(3.25);
-    ind.Add({{"channel", "mill.de.x"}, {"indicator", "kurtosis"}}).Set(2.5);
-    ind.Add({{"channel", "mill.nde.y"}, {"indicator", "velocity_rms_mm_s"}}).Set(1.5);
+    // The monitoring publisher's families are in base units (docs/metrics.md); the JSON API gives
+    // the indicators back under their names and units (3.25e-3 m/s -> velocity_rms_mm_s 3.25).
+    auto& vel = prometheus::BuildGauge()
+                    .Name("vibfuse_velocity_rms_meters_per_second")
+                    .Help("h")
+                    .Register(registry);
+    vel.Add({{"channel", "mill.de.x"}}).Set(3.25e-3);
+    vel.Add({{"channel", "mill.nde.y"}}).Set(1.5e-3);
+    prometheus::BuildGauge()
+        .Name("vibfuse_kurtosis_ratio")
+        .Help("h")
+        .Register(registry)
+        .Add({{"channel", "mill.de.x"}})
+        .Set(2.5);
     auto& st = prometheus::BuildGauge().Name("vibfuse_alarm_state").Help("h").Register(registry);
     st.Add({{"channel", "mill.de.x"}, {"alarm", "velocity_rms_mm_s"}}).Set(2);
     auto& def =
@@ -106,10 +115,8 @@ TEST(WebRoutes, MetricsAreTheRegistryInTextFormat) {
   const Reply r = route(f.view(), get("/metrics"));
   EXPECT_EQ(r.status, 200U);
   EXPECT_EQ(r.content_type, "text/plain; version=0.0.4; charset=utf-8");
-  EXPECT_NE(r.body.find("# TYPE vibfuse_indicator_value gauge"), std::string::npos);
-  EXPECT_NE(
-      r.body.find("vibfuse_indicator_value{channel=\"mill.de.x\",indicator=\"kurtosis\"} 2.5"),
-      std::string::npos)
+  EXPECT_NE(r.body.find("# TYPE vibfuse_kurtosis_ratio gauge"), std::string::npos);
+  EXPECT_NE(r.body.find("vibfuse_kurtosis_ratio{channel=\"mill.de.x\"} 2.5"), std::string::npos)
       << r.body;
   const Reply p = route(f.view(), post("/metrics"));
   EXPECT_EQ(p.status, 405U);
@@ -229,9 +236,12 @@ TEST(WebRoutes, OverviewJoinsLabelsAndSeries) {
 TEST(WebRoutes, TrendsKeepTheLastPoints) {
   Fixture f;
   TrendStore small(3);
-  auto& g = prometheus::BuildGauge().Name("vibfuse_indicator_value").Help("h").Register(f.registry);
+  auto& g = prometheus::BuildGauge()
+                .Name("vibfuse_velocity_rms_meters_per_second")
+                .Help("h")
+                .Register(f.registry);
   for (int i = 0; i < 5; ++i) {
-    g.Add({{"channel", "mill.de.x"}, {"indicator", "velocity_rms_mm_s"}}).Set(i);
+    g.Add({{"channel", "mill.de.x"}}).Set(i * 1e-3);  // i mm/s
     small.sample(f.registry.Collect(), 100.0 + i);
   }
   const json j = json::parse(small.reply("mill.de.x").body);

@@ -21,6 +21,7 @@
 #include <string_view>
 #include <thread>
 
+#include "vibfuse/alarms/indicator_families.hpp"
 #include "vibfuse/alarms/monitor.hpp"
 #include "vibfuse/alarms/settings.hpp"
 #include "vibfuse/alarms/states_support.hpp"
@@ -39,8 +40,8 @@ using SysClock = std::chrono::system_clock;
 // Label names this publisher sets itself. One set for every series, so a static label of one of
 // these names yields everywhere (and every series of a channel carries the same static labels,
 // which PromQL joins between them rely on).
-constexpr std::array<std::string_view, 5> kOwnLabels = {"channel", "indicator", "alarm", "level",
-                                                        "state"};
+constexpr std::array<std::string_view, 7> kOwnLabels = {"channel", "indicator", "alarm", "level",
+                                                        "state",   "band",      "defect"};
 
 bool valid_label_name(std::string_view n) {
   if (n.empty() || n.starts_with("__")) return false;
@@ -83,8 +84,8 @@ struct ChannelState {
   std::string name;
   std::map<std::string, std::string> labels;
   std::unique_ptr<ChannelMonitor> monitor;
-  std::vector<prometheus::Gauge*> indicator;
-  std::vector<prometheus::Gauge*> baseline;
+  std::vector<IndicatorGauge> indicator;  // per indicator, base units (indicator_families.hpp)
+  std::vector<IndicatorGauge> baseline;
   std::vector<prometheus::Gauge*> alarm_state;
   std::vector<prometheus::Counter*> alarm_transitions;
   prometheus::Gauge* running = nullptr;
@@ -93,7 +94,7 @@ struct ChannelState {
   prometheus::Gauge* shaft_speed = nullptr;       // only with indicators.shaft_speed_hz
   std::array<prometheus::Gauge*, 4> defect_hz{};  // bpfo, bpfi, bsf, ftf; only with a bearing
   std::vector<std::optional<SysClock::time_point>> active_since;  // per alarm
-  std::vector<std::array<prometheus::Gauge*, 2>> thresholds;      // per alarm: alert, danger
+  std::vector<std::array<IndicatorGauge, 2>> thresholds;          // per alarm: alert, danger
   std::optional<CaptureTriggers> captures;
   std::uint64_t last_windows = 0;
 };
@@ -146,13 +147,11 @@ class MonitoringPublisher final : public outputs::Publisher {
   void setup(outputs::PublisherContext& ctx) {
     channels_.clear();
     if (cfg_.webhook) webhook_ = std::make_unique<WebhookSender>(*cfg_.webhook);
-    prometheus::Family<prometheus::Gauge>* f_ind = nullptr;
-    prometheus::Family<prometheus::Gauge>* f_base = nullptr;
+    std::optional<IndicatorFamilies> f_ind;  // the per-indicator families, base units
     prometheus::Family<prometheus::Gauge>* f_state = nullptr;
     prometheus::Family<prometheus::Counter>* f_trans = nullptr;
     prometheus::Family<prometheus::Gauge>* f_run = nullptr;
     prometheus::Family<prometheus::Gauge>* f_supp = nullptr;
-    prometheus::Family<prometheus::Gauge>* f_thr = nullptr;
     prometheus::Family<prometheus::Counter>* f_ack = nullptr;
     prometheus::Family<prometheus::Gauge>* f_speed = nullptr;
     prometheus::Family<prometheus::Gauge>* f_defect = nullptr;
@@ -162,15 +161,7 @@ class MonitoringPublisher final : public outputs::Publisher {
     states_.emplace(cfg_.alarms, ctx.registry);
     if (ctx.registry != nullptr) {
       auto& r = *ctx.registry;
-      f_ind =
-          &prometheus::BuildGauge()
-               .Name("vibfuse_indicator_value")
-               .Help("Condition indicator of a channel; the unit is the indicator label's suffix")
-               .Register(r);
-      f_base = &prometheus::BuildGauge()
-                    .Name("vibfuse_indicator_baseline")
-                    .Help("Exponential mean of the indicator, learnt while running and healthy")
-                    .Register(r);
+      f_ind.emplace(&r);
       f_state = &prometheus::BuildGauge()
                      .Name("vibfuse_alarm_state")
                      .Help("Alarm state: 0 normal, 1 alert, 2 danger")
@@ -187,10 +178,6 @@ class MonitoringPublisher final : public outputs::Publisher {
                     .Name("vibfuse_alarms_suppressed")
                     .Help("1 when a sensor fault holds this channel's vibration alarms")
                     .Register(r);
-      f_thr = &prometheus::BuildGauge()
-                   .Name("vibfuse_alarm_threshold")
-                   .Help("Alarm level of an indicator (alert, danger), in the indicator's unit")
-                   .Register(r);
       if (cfg_.indicators.shaft_speed_hz) {
         f_speed = &prometheus::BuildGauge()
                        .Name("vibfuse_shaft_speed_hz")
@@ -261,7 +248,7 @@ class MonitoringPublisher final : public outputs::Publisher {
                       e.what());
         if (ctx.errors) ctx.errors->fetch_add(1, std::memory_order_relaxed);
       }
-      if (st.monitor && f_ind != nullptr) {
+      if (st.monitor && f_ind) {
         std::vector<std::string> skipped;
         const prometheus::Labels base = channel_labels(info, skipped);
         for (const auto& k : skipped) {
@@ -272,16 +259,16 @@ class MonitoringPublisher final : public outputs::Publisher {
           if (ctx.errors) ctx.errors->fetch_add(1, std::memory_order_relaxed);
         }
         for (const auto& n : st.monitor->indicator_names()) {
-          st.indicator.push_back(&f_ind->Add(with(base, "indicator", n)));
-          st.baseline.push_back(&f_base->Add(with(base, "indicator", n)));
-          st.indicator.back()->Set(std::nan(""));
-          st.baseline.back()->Set(std::nan(""));
+          st.indicator.push_back(f_ind->add(IndicatorFamilies::Kind::kValue, n, base));
+          st.baseline.push_back(f_ind->add(IndicatorFamilies::Kind::kBaseline, n, base));
+          st.indicator.back().set(std::nan(""));
+          st.baseline.back().set(std::nan(""));
         }
         for (const auto& n : st.monitor->alarm_names()) {
           st.alarm_state.push_back(&f_state->Add(with(base, "alarm", n)));
           st.alarm_transitions.push_back(&f_trans->Add(with(base, "alarm", n)));
         }
-        add_thresholds(*f_thr, base, st);
+        add_thresholds(*f_ind, base, st);
         st.running = &f_run->Add(base);
         st.suppressed = &f_supp->Add(base);
         st.acks = &f_ack->Add(base);
@@ -311,19 +298,21 @@ class MonitoringPublisher final : public outputs::Publisher {
   }
 
   // One constant series per alarm level, labelled like the channel's other series plus the
-  // indicator, so a dashboard draws the levels next to vibfuse_indicator_value.
+  // level, in the indicator family's base unit, so a dashboard draws the levels next to the value.
   // Learned rules change their levels with the state and the learning: refresh_thresholds()
   // keeps these series on the levels in effect (NaN while a rule waits for its baseline).
-  static void add_thresholds(prometheus::Family<prometheus::Gauge>& f,
-                             const prometheus::Labels& base, ChannelState& ch) {
+  static void add_thresholds(IndicatorFamilies& f, const prometheus::Labels& base,
+                             ChannelState& ch) {
     const ChannelMonitor& m = *ch.monitor;
-    ch.thresholds.assign(m.alarm_count(), {nullptr, nullptr});
+    ch.thresholds.assign(m.alarm_count(), {});
     for (std::size_t a = 0; a < m.alarm_count(); ++a) {
       if (m.is_health(a)) continue;
       const AlarmLevels* l = m.levels(a);
-      const auto labels = with(base, "indicator", m.alarm_names()[a]);
-      ch.thresholds[a][0] = &f.Add(with(labels, "level", "alert"));
-      if (l == nullptr || l->danger) ch.thresholds[a][1] = &f.Add(with(labels, "level", "danger"));
+      const auto& ind = m.alarm_names()[a];
+      constexpr auto kThr = IndicatorFamilies::Kind::kThreshold;
+      ch.thresholds[a][0] = f.add(kThr, ind, with(base, "level", "alert"));
+      if (l == nullptr || l->danger)
+        ch.thresholds[a][1] = f.add(kThr, ind, with(base, "level", "danger"));
     }
     refresh_thresholds(ch);
   }
@@ -331,10 +320,8 @@ class MonitoringPublisher final : public outputs::Publisher {
   static void refresh_thresholds(ChannelState& ch) {
     for (std::size_t a = 0; a < ch.thresholds.size(); ++a) {
       const AlarmLevels* l = ch.monitor->levels(a);
-      if (ch.thresholds[a][0] != nullptr) ch.thresholds[a][0]->Set(l ? l->alert : std::nan(""));
-      if (ch.thresholds[a][1] != nullptr) {
-        ch.thresholds[a][1]->Set(l && l->danger ? *l->danger : std::nan(""));
-      }
+      ch.thresholds[a][0].set(l ? l->alert : std::nan(""));
+      ch.thresholds[a][1].set(l && l->danger ? *l->danger : std::nan(""));
     }
   }
 
@@ -443,8 +430,8 @@ class MonitoringPublisher final : public outputs::Publisher {
       const auto v = ch.monitor->values();
       const auto base = ch.monitor->baselines();
       for (std::size_t i = 0; i < ch.indicator.size(); ++i) {
-        ch.indicator[i]->Set(v[i]);
-        ch.baseline[i]->Set(i < base.size() ? base[i] : std::nan(""));
+        ch.indicator[i].set(v[i]);
+        ch.baseline[i].set(i < base.size() ? base[i] : std::nan(""));
       }
       if (ch.running) ch.running->Set(ch.monitor->running() ? 1 : 0);
       if (ch.shaft_speed) ch.shaft_speed->Set(ch.monitor->engine().shaft_speed_hz());

@@ -22,19 +22,12 @@ StatesSupport::StatesSupport(const AlarmsSettings& cfg, prometheus::Registry* r)
                   .Name("vibfuse_machine_state")
                   .Help("1 for the operating state the channel's machine is in, 0 for the others")
                   .Register(*r);
-  // The same family as the exponential-mean baseline, told apart by the state label.
-  f_base_ = &prometheus::BuildGauge()
-                 .Name("vibfuse_indicator_baseline")
-                 .Help("Exponential mean of the indicator, learnt while running and healthy")
-                 .Register(*r);
+  // The same baseline families as the exponential mean's, told apart by the state label.
+  f_ind_.emplace(r);
   f_progress_ = &prometheus::BuildGauge()
-                     .Name("vibfuse_baseline_learning_progress")
+                     .Name("vibfuse_baseline_learning_progress_ratio")
                      .Help("Share of the learning period done in this state, 0..1")
                      .Register(*r);
-  f_spread_ = &prometheus::BuildGauge()
-                   .Name("vibfuse_baseline_spread")
-                   .Help("Robust spread (1.4826 x MAD) of the learnt baseline, indicator's unit")
-                   .Register(*r);
   file_refused_ = &prometheus::BuildGauge()
                        .Name("vibfuse_baseline_file_refused")
                        .Help("1 when the stored baseline file was refused at start (relearning)")
@@ -55,11 +48,12 @@ void StatesSupport::add_channel(const std::string& name, const prometheus::Label
     }
     for (std::size_t li = 0; li < m->learned_count(); ++li) {
       for (std::size_t s = 0; s < st->count(); ++s) {
-        const auto l =
-            with(with(base, "indicator", m->learned_indicator(li)), "state", st->name(s));
-        c.baseline.push_back(&f_base_->Add(l));
-        c.progress.push_back(&f_progress_->Add(l));
-        c.spread.push_back(&f_spread_->Add(l));
+        const auto& ind = m->learned_indicator(li);
+        const auto l = with(base, "state", st->name(s));
+        c.baseline.push_back(f_ind_->add(IndicatorFamilies::Kind::kBaseline, ind, l));
+        // A ratio for every indicator, so one family with the indicator label.
+        c.progress.push_back(&f_progress_->Add(with(l, "indicator", ind)));
+        c.spread.push_back(f_ind_->add(IndicatorFamilies::Kind::kSpread, ind, l));
       }
     }
   }
@@ -82,8 +76,8 @@ void StatesSupport::refresh(Channel& c) {
   for (std::size_t li = 0; li < c.m->learned_count(); ++li) {
     for (std::size_t s = 0; s < st->count() && k < c.baseline.size(); ++s, ++k) {
       const auto& l = c.m->learner(li, s);
-      c.baseline[k]->Set(l.done() ? l.median() : std::nan(""));
-      c.spread[k]->Set(l.done() ? l.spread() : std::nan(""));
+      c.baseline[k].set(l.done() ? l.median() : std::nan(""));
+      c.spread[k].set(l.done() ? l.spread() : std::nan(""));
       c.progress[k]->Set(l.progress());
     }
   }

@@ -19,6 +19,7 @@
 #include "vibfuse/mqtt/payloads.hpp"
 #include "vibfuse/mqtt/settings.hpp"
 #include "vibfuse/mqtt/spool.hpp"
+#include "vibfuse/outputs/indicator_series.hpp"
 #include "vibfuse/recorder/wav.hpp"
 
 namespace vibfuse::mqtt {
@@ -135,17 +136,15 @@ class MqttPublisher final : public outputs::Publisher {
     const auto t = realtime_ns();
     std::map<std::string, IndicatorSnapshot> by_channel;
     for (const auto& f : ctx.registry->Collect()) {
-      const bool ind = f.name == "vibfuse_indicator_value";
       const bool run = f.name == "vibfuse_machine_running";
-      if (!ind && !run) continue;
       for (const auto& m : f.metric) {
         const std::string* ch = label(m, "channel");
         if (ch == nullptr) continue;
-        auto& snap = by_channel[*ch];
         if (run) {
-          snap.machine_running = m.gauge.value;
-        } else if (const auto* n = label(m, "indicator")) {
-          snap.values.emplace_back(*n, m.gauge.value);
+          by_channel[*ch].machine_running = m.gauge.value;
+        } else if (const auto r = outputs::indicator_of_series(f.name, m)) {
+          // Back to the indicator's name and unit: the uplink's payload is unchanged.
+          by_channel[*ch].values.emplace_back(r->name, r->value);
         }
       }
     }

@@ -88,7 +88,7 @@ web::Reply handle_api(const ApiView& v, const web::Request& req) {
     }
     n = static_cast<std::size_t>(s);
   }
-  n = std::min({n, h.filled, h.ring.size()});
+  n = std::min(n, h.ring.size());
   if (spec) {
     std::size_t p2 = 1;
     while (p2 * 2 <= n) p2 *= 2;

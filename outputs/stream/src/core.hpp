@@ -12,6 +12,7 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/steady_timer.hpp>
+#include <boost/circular_buffer.hpp>
 #include <chrono>
 #include <cstdint>
 #include <ctime>
@@ -57,29 +58,18 @@ struct Metrics {
 /// Latest samples of one channel, for the HTTP API and the live view. Preallocated; publisher
 /// thread only.
 struct History {
-  std::vector<double> ring;  ///< m/s^2
-  std::size_t write = 0;
-  std::size_t filled = 0;
+  /// m/s^2; capacity history_samples, size = samples held (the oldest overwritten when full).
+  boost::circular_buffer<double> ring;
   std::int64_t next_index = 0;      ///< sample index after the newest sample
   std::int64_t newest_time_ns = 0;  ///< CLOCK_REALTIME of the newest block's first sample, ns
   std::int64_t newest_first = 0;    ///< sample index of that block's first sample
 
   void push(const double* x, std::size_t n) {
-    for (std::size_t i = 0; i < n; ++i) {
-      ring[write] = x[i];
-      write = write + 1 == ring.size() ? 0 : write + 1;
-    }
-    filled = std::min(ring.size(), filled + n);
+    for (std::size_t i = 0; i < n; ++i) ring.push_back(x[i]);
   }
-  /// The newest n samples, oldest first.
+  /// The newest n samples (n <= ring.size()), oldest first.
   [[nodiscard]] std::vector<double> latest(std::size_t n) const {
-    std::vector<double> out(n);
-    std::size_t at = (write + ring.size() - n) % ring.size();
-    for (std::size_t i = 0; i < n; ++i) {
-      out[i] = ring[at];
-      at = at + 1 == ring.size() ? 0 : at + 1;
-    }
-    return out;
+    return {ring.end() - static_cast<std::ptrdiff_t>(n), ring.end()};
   }
 };
 
@@ -112,10 +102,14 @@ class Client : public std::enable_shared_from_this<Client> {
 
   Server& srv_;
   tcp::socket sock_;
-  std::vector<std::uint8_t> slots_;
-  std::vector<std::uint32_t> slot_len_;
-  std::size_t head_ = 0;  // oldest queued slot
-  std::size_t size_ = 0;  // queued slots (including those being written)
+  /// One pre-encoded DATA frame (with its dropped-count patched in) and its length.
+  struct Slot {
+    std::array<std::uint8_t, kSlotBytes> bytes;
+    std::uint32_t len;
+  };
+  // Queued frames, oldest first, including the in_flight_ ones being written (their memory does
+  // not move while they are: a circular_buffer only moves on insert/erase in the middle).
+  boost::circular_buffer<Slot> slots_;
   std::size_t in_flight_ = 0;
   std::deque<std::vector<std::uint8_t>> control_;
   bool control_in_flight_ = false;

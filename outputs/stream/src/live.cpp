@@ -133,7 +133,7 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
 
   void send_frame() {
     const History& h = srv_.histories()[channel_];
-    const std::size_t n = std::min({window_, h.filled, h.ring.size()});
+    const std::size_t n = std::min(window_, h.ring.size());
     if (n == 0) return;
     const auto x = h.latest(n);
     decimate_minmax(x, std::min(points_, n), mins_, maxs_);

@@ -99,7 +99,7 @@ Server::Server(asio::io_context& io, const StreamSettings& s, outputs::Publisher
                prometheus::Registry& registry)
     : io_(io), s_(s), ctx_(ctx), m_(registry), stream_acc_(io) {
   histories_.resize(ctx.channels.size());
-  for (auto& h : histories_) h.ring.assign(s.history_samples, 0.0);
+  for (auto& h : histories_) h.ring.set_capacity(s.history_samples);
   scratch_.resize(kSlotBytes);
   refresh_clock();
 }

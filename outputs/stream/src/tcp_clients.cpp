@@ -15,8 +15,7 @@ namespace vibfuse::stream::detail {
 Client::Client(Server& srv, tcp::socket sock, std::size_t queue_blocks, std::size_t n_channels)
     : srv_(srv),
       sock_(std::move(sock)),
-      slots_(queue_blocks * kSlotBytes),
-      slot_len_(queue_blocks, 0),
+      slots_(queue_blocks),
       dropped_since_sent_(n_channels, 0),
       subscribed_(n_channels, false),
       watchdog_(sock_.get_executor()) {
@@ -64,21 +63,21 @@ void Client::watch() {
 
 void Client::offer(std::uint32_t channel, const std::uint8_t* frame, std::size_t bytes) {
   if (closed_ || closing_) return;
-  if (size_ == slot_len_.size()) {
+  if (slots_.full()) {
     ++dropped;
     ++dropped_since_sent_[channel];
     srv_.metrics().dropped_blocks->Increment();
     return;
   }
-  const std::size_t at = (head_ + size_) % slot_len_.size();
-  std::uint8_t* dst = slots_.data() + at * kSlotBytes;
+  slots_.push_back(Slot{});
+  Slot& slot = slots_.back();
+  std::uint8_t* dst = slot.bytes.data();
   std::memcpy(dst, frame, bytes);
   for (std::size_t i = 0; i < 4; ++i) {
     dst[kDroppedOffset + i] = static_cast<std::uint8_t>(dropped_since_sent_[channel] >> (8 * i));
   }
   dropped_since_sent_[channel] = 0;
-  slot_len_[at] = static_cast<std::uint32_t>(bytes);
-  ++size_;
+  slot.len = static_cast<std::uint32_t>(bytes);
   ++queued;
   srv_.metrics().sent_blocks->Increment();
   pump();
@@ -100,13 +99,12 @@ void Client::pump() {
   } else if (closing_) {
     close();
     return;
-  } else if (size_ > 0) {
+  } else if (!slots_.empty()) {
     in_flight_ = 0;
-    std::size_t at = head_;
-    while (in_flight_ < size_ && in_flight_ < gather_.capacity()) {
-      gather_.emplace_back(slots_.data() + at * kSlotBytes, slot_len_[at]);
+    while (in_flight_ < slots_.size() && in_flight_ < gather_.capacity()) {
+      const Slot& slot = slots_[in_flight_];
+      gather_.emplace_back(slot.bytes.data(), slot.len);
       ++in_flight_;
-      at = (at + 1) % slot_len_.size();
     }
   } else {
     return;
@@ -124,8 +122,7 @@ void Client::pump() {
                         self->control_.pop_front();
                         self->control_in_flight_ = false;
                       } else {
-                        self->head_ = (self->head_ + self->in_flight_) % self->slot_len_.size();
-                        self->size_ -= self->in_flight_;
+                        self->slots_.erase_begin(self->in_flight_);
                         self->in_flight_ = 0;
                       }
                       self->pump();

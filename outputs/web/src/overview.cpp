@@ -3,6 +3,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "vibfuse/outputs/indicator_series.hpp"
 #include "vibfuse/web/routes.hpp"
 
 namespace vibfuse::web {
@@ -59,8 +60,8 @@ Reply overview_reply(const std::vector<prometheus::MetricFamily>& families,
       if (it == by_name.end()) continue;
       json& j = it->second;
       const double v = value_of(f, m);
-      if (f.name == "vibfuse_indicator_value") {
-        if (const auto* ind = label(m, "indicator")) j["indicators"][*ind] = number(v);
+      if (const auto r = outputs::indicator_of_series(f.name, m)) {
+        j["indicators"][r->name] = number(r->value);  // the indicator's own unit (mm/s, µm)
       } else if (f.name == "vibfuse_alarm_state") {
         const auto* al = label(m, "alarm");
         const auto* kind = label(m, "kind");
@@ -91,13 +92,12 @@ void TrendStore::sample(const std::vector<prometheus::MetricFamily>& families, d
   const auto& wanted = trended_indicators();
   std::map<std::string, std::map<std::string, double>> now;
   for (const auto& f : families) {
-    if (f.name != "vibfuse_indicator_value") continue;
     for (const auto& m : f.metric) {
       const std::string* ch = label(m, "channel");
-      const std::string* ind = label(m, "indicator");
-      if (ch == nullptr || ind == nullptr) continue;
-      if (std::find(wanted.begin(), wanted.end(), *ind) == wanted.end()) continue;
-      now[*ch][*ind] = m.gauge.value;
+      if (ch == nullptr) continue;
+      const auto r = outputs::indicator_of_series(f.name, m);
+      if (!r || std::find(wanted.begin(), wanted.end(), r->name) == wanted.end()) continue;
+      now[*ch][r->name] = r->value;
     }
   }
   for (auto& [ch, values] : now) {

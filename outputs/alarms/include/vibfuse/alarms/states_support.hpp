@@ -10,9 +10,11 @@
 #include <prometheus/registry.h>
 
 #include <chrono>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "vibfuse/alarms/indicator_families.hpp"
 #include "vibfuse/alarms/monitor.hpp"
 #include "vibfuse/alarms/settings.hpp"
 
@@ -46,18 +48,17 @@ class StatesSupport {
     std::string name;
     ChannelMonitor* m = nullptr;
     std::vector<prometheus::Gauge*> state;     // per state, then "unknown"
-    std::vector<prometheus::Gauge*> baseline;  // per learned rule x state
+    std::vector<IndicatorGauge> baseline;      // per learned rule x state, base units
     std::vector<prometheus::Gauge*> progress;  // per learned rule x state
-    std::vector<prometheus::Gauge*> spread;    // per learned rule x state
+    std::vector<IndicatorGauge> spread;        // per learned rule x state, base units
     std::size_t shown_state = static_cast<std::size_t>(-2);
   };
   void refresh(Channel& c);
 
   AlarmsSettings cfg_;
   prometheus::Family<prometheus::Gauge>* f_state_ = nullptr;
-  prometheus::Family<prometheus::Gauge>* f_base_ = nullptr;
+  std::optional<IndicatorFamilies> f_ind_;  // baseline and spread families per indicator
   prometheus::Family<prometheus::Gauge>* f_progress_ = nullptr;
-  prometheus::Family<prometheus::Gauge>* f_spread_ = nullptr;
   prometheus::Gauge* file_refused_ = nullptr;
   std::vector<Channel> ch_;
   bool active_ = false;

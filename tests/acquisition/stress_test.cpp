@@ -105,7 +105,9 @@ void run_stress(std::size_t ring_blocks, std::uint64_t total_samples, unsigned s
   EXPECT_EQ(t.holes, t.gaps_flagged) << "no gap flag without a hole";
   EXPECT_EQ(q.counters().published.load(), t.blocks);
   if (must_drop) {
-    EXPECT_GT(dropped, 0U) << "a 2-block ring overrun drops samples";
+    EXPECT_GT(q.counters().dropped_full.load() + w.dropped_no_block(), 0U)
+        << "a 2-block ring overrun drops whole blocks (ring full or no free block)";
+    EXPECT_GT(dropped, 0U) << "and counts their samples";
     EXPECT_GT(t.holes, 0U) << "and each drop leaves a hole the consumer sees";
   }
   std::printf(
