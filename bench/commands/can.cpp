@@ -33,7 +33,10 @@ void report(const char* what, long n, std::size_t samples_per_item, F&& body) {
 }
 
 int run(const std::vector<std::string>& args) {
-  const long n = args.empty() ? 2'000'000 : std::stol(args[0]);
+  long n = 2'000'000;
+  CLI::App app{"CAN frame decoder and candump parser CPU cost", "vibfuse-bench can"};
+  app.add_option("frames,--frames", n, "frames (lines) per case")->check(CLI::PositiveNumber);
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   Layout classic;
   classic.id = 0x100;
   classic.samples_per_frame = 3;

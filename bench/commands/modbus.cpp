@@ -21,7 +21,11 @@ double cpu_s() {
 }
 
 int run(const std::vector<std::string>& args) {
-  const long rounds = args.empty() ? 20000 : std::stol(args[0]);
+  long rounds = 20000;
+  CLI::App app{"Modbus register decoder throughput", "vibfuse-bench modbus"};
+  app.add_option("rounds,--rounds", rounds, "decode rounds per data type and order")
+      ->check(CLI::PositiveNumber);
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   constexpr std::size_t kValues = 512;  // one SampleBlock
   std::vector<std::uint16_t> regs(2 * kValues);
   for (std::size_t i = 0; i < regs.size(); ++i) {

@@ -287,8 +287,14 @@ std::string tcp_header(int port) {
 }
 
 int run(const std::vector<std::string>& args) {
-  const double duration_s = args.empty() ? 5.0 : std::stod(args[0]);
-  const int plain_streams = args.size() > 1 ? std::stoi(args[1]) : 8;
+  double duration_s = 5.0;
+  int plain_streams = 8;
+  CLI::App app{"Modbus plugin poll rate against the pymodbus test peer",
+               "vibfuse-bench modbus-poll"};
+  app.add_option("seconds,--seconds", duration_s, "each case's run, s")->check(CLI::PositiveNumber);
+  app.add_option("streams,--streams", plain_streams, "streams of the many-stream cases")
+      ->check(CLI::PositiveNumber);
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   Peer peer;
   std::printf(
       "pymodbus peer pid %d on 127.0.0.1:%d (block window %d samples at %.0f Hz); %.1f s per "

@@ -200,10 +200,19 @@ std::string make_capture(const fs::path& dir) {
 }
 
 int run(const std::vector<std::string>& args) {
-  const int gateways = args.size() > 0 ? std::stoi(args[0]) : 200;
-  const int channels = args.size() > 1 ? std::stoi(args[1]) : 16;
-  const double seconds = args.size() > 2 ? std::stod(args[2]) : 20.0;
-  const int big = args.size() > 3 ? std::stoi(args[3]) : 64;
+  int gateways = 200;
+  int channels = 16;
+  double seconds = 20.0;
+  int big = 64;
+  CLI::App app{"MQTT uplink: simulated gateways into a local mosquitto",
+               "vibfuse-bench mqtt-fleet"};
+  app.add_option("gateways,--gateways", gateways, "simulated gateways")->check(CLI::PositiveNumber);
+  app.add_option("channels,--channels", channels, "channels per gateway")
+      ->check(CLI::PositiveNumber);
+  app.add_option("seconds,--seconds", seconds, "measured run, s")->check(CLI::PositiveNumber);
+  app.add_option("gateway-channels,--gateway-channels", big, "channels of the one big gateway")
+      ->check(CLI::PositiveNumber);
+  if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   mosquitto_lib_init();
   char tmpl[] = "/tmp/vibfuse-mqtt-fleet-XXXXXX";
   const fs::path dir = mkdtemp(tmpl);

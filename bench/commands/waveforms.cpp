@@ -122,8 +122,13 @@ int recorder_write(int blocks) {
 const vibfuse::bench::Registrar reg{
     "waveforms", "stream fan-out and recorder write throughput: [clients] [blocks]",
     [](const std::vector<std::string>& args) {
-      const int clients = args.size() > 0 ? std::stoi(args[0]) : 4;
-      const int blocks = args.size() > 1 ? std::stoi(args[1]) : 20000;
+      int clients = 4;
+      int blocks = 20000;
+      CLI::App app{"stream fan-out and recorder write throughput", "vibfuse-bench waveforms"};
+      app.add_option("clients,--clients", clients, "stream clients")->check(CLI::PositiveNumber);
+      app.add_option("blocks,--blocks", blocks, "blocks of 512 samples")
+          ->check(CLI::PositiveNumber);
+      if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
       stream_fanout(clients, blocks);
       return recorder_write(blocks);
     }};

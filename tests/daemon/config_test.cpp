@@ -186,7 +186,9 @@ TEST_P(BadConfigEdit, IsReportedAtItsKeyAndPosition) {
   ASSERT_NE(d, nullptr) << all(r);
   const Pos p = where(text, c.at);
   EXPECT_EQ(d->mark.line, p.line) << all(r);
-  if (c.check_column) EXPECT_EQ(d->mark.column, p.column) << all(r);
+  if (c.check_column) {
+    EXPECT_EQ(d->mark.column, p.column) << all(r);
+  }
   EXPECT_NE(d->message.find(c.message), std::string::npos) << d->message;
 }
 

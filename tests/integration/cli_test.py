@@ -70,6 +70,15 @@ class CliTest(unittest.TestCase):
             (["noise-floor", "--duration", "10"], "--duration"),
             (["indicators", "--fs"], "--fs"),
             (["acquisition", "--scale"], "--scale"),
+            # Hand parsers before: an unknown option was std::stol'd (an uncaught exception)
+            # or ignored; now each refuses it by name, and a bad number too.
+            (["can", "--fast"], "--fast"),
+            (["can", "many"], "frames"),
+            (["modbus", "--rounds", "0"], "--rounds"),
+            (["modbus-poll", "--verbose"], "--verbose"),
+            (["mqtt-fleet", "--brokers", "2"], "--brokers"),
+            (["mqtt-fleet", "10", "16", "5", "64", "extra"], "extra"),
+            (["waveforms", "--clients", "x"], "--clients"),
         )
         for argv, needle in cases:
             p = run(VIBFUSE_BENCH, *argv)

@@ -102,16 +102,14 @@ void TrendStore::sample(const std::vector<prometheus::MetricFamily>& families, d
   }
   for (auto& [ch, values] : now) {
     Series& s = by_channel_[ch];
+    if (s.time_s.capacity() == 0) s.time_s.set_capacity(points_);
     s.time_s.push_back(time_s);
     // Every series of a channel has one value per time, NaN where the indicator was missing.
     for (const auto& ind : wanted) {
       auto& d = s.values[ind];
+      if (d.capacity() == 0) d.set_capacity(points_);
       const auto it = values.find(ind);
       d.push_back(it == values.end() ? std::nan("") : it->second);
-    }
-    while (s.time_s.size() > points_) {
-      s.time_s.pop_front();
-      for (auto& [k, d] : s.values) d.pop_front();
     }
   }
 }
@@ -123,7 +121,7 @@ Reply TrendStore::reply(const std::string& channel) const {
   }
   json out;
   out["channel"] = channel;
-  out["time_s"] = it->second.time_s;
+  out["time_s"] = std::vector<double>(it->second.time_s.begin(), it->second.time_s.end());
   out["series"] = json::object();
   for (const auto& [k, d] : it->second.values) {
     json a = json::array();

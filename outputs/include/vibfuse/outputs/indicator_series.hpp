@@ -20,8 +20,8 @@ namespace vibfuse::outputs {
 /// How one indicator is exported: family stem and unit, the factor from the indicator's own unit
 /// to the base unit, and the label that tells apart indicators sharing a family (band, defect).
 struct IndicatorSeries {
-  std::string stem;         ///< e.g. "vibfuse_velocity_rms"
-  std::string unit;         ///< e.g. "meters_per_second" (base unit, Prometheus spelling)
+  std::string stem;  ///< e.g. "vibfuse_velocity_rms"
+  std::string unit;  ///< e.g. "meters_per_second" (base unit, Prometheus spelling)
   /// Indicator units per base unit: exported value = indicator value / per_base (mm/s -> m/s:
   /// 1000). A division by the exact 1000 or 1e6 keeps 4.5 mm/s at 0.0045, not 0.004500000000000001.
   double per_base = 1.0;
@@ -72,7 +72,8 @@ inline bool starts_with(std::string_view s, std::string_view t) {
 inline std::optional<IndicatorSeries> indicator_series(std::string_view name) {
   using namespace detail;
   for (const auto& f : kFixedIndicators) {
-    if (f.name == name) return IndicatorSeries{std::string(f.stem), std::string(f.unit), f.per_base};
+    if (f.name == name)
+      return IndicatorSeries{std::string(f.stem), std::string(f.unit), f.per_base};
   }
   // band_<name>_rms_m_s2 (a configured band of the acceleration spectrum)
   if (starts_with(name, "band_") && ends_with(name, "_rms_m_s2") && name.size() > 14) {

@@ -21,7 +21,7 @@ namespace vibfuse::alarms {
 /// A gauge of an indicator family and the factor from the indicator's unit to its base unit.
 struct IndicatorGauge {
   prometheus::Gauge* gauge = nullptr;  ///< nullptr: no registry, or a name without a family
-  double per_base = 1.0;  ///< indicator units per base unit (outputs::IndicatorSeries)
+  double per_base = 1.0;               ///< indicator units per base unit (outputs::IndicatorSeries)
   /// Sets the gauge from a value in the indicator's own unit (NaN stays NaN).
   void set(double v) const {
     if (gauge != nullptr) gauge->Set(v / per_base);

@@ -6,8 +6,8 @@
 
 #include <prometheus/metric_family.h>
 
+#include <boost/circular_buffer.hpp>
 #include <cstdint>
-#include <deque>
 #include <map>
 #include <string>
 #include <vector>
@@ -35,9 +35,10 @@ class TrendStore {
   [[nodiscard]] Reply reply(const std::string& channel) const;
 
  private:
+  // The last points_ samples of a channel (the oldest overwritten): capacity set on first use.
   struct Series {
-    std::deque<double> time_s;
-    std::map<std::string, std::deque<double>> values;
+    boost::circular_buffer<double> time_s;
+    std::map<std::string, boost::circular_buffer<double>> values;
   };
   std::size_t points_;
   std::map<std::string, Series> by_channel_;
