@@ -57,7 +57,10 @@ class LatencyProbe final : public outputs::Publisher {
     while (!ctx.stop.stop_requested()) {
       const outputs::FusedBlock* b = ctx.next();
       if (b == nullptr) {
-        std::this_thread::sleep_for(std::chrono::microseconds(500));
+        // 5 ms like the shipped publishers (alarms, orders): the delay is stamped by the fusion
+        // thread, so polling faster measures nothing better and costs ~20 us of CPU per wake-up
+        // on a VM (0.04 core at 500 us), which the process total would charge to the daemon.
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
         continue;
       }
       const double fs = ctx.channels[b->channel].fs_hz;

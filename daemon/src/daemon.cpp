@@ -263,6 +263,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
     } else {
       queues[i] = std::make_unique<acquisition::StreamQueue>(next.streams[i].queue_blocks);
     }
+    queues[i]->set_doorbell(&bell_);
   }
 
   // --- Channels, reusing the filter state of unchanged ones. ----------------------------------
@@ -398,7 +399,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
   infos_ = infos;
   cfg_ = std::move(next);
   http_.set_site({infos_, mounts_});
-  engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks));
+  engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks), &bell_);
   bridge_->new_engine();
   bridge_->bind(cfg_, *engine_, sources_, publishers_, queues_);
   last_degraded_.assign(cfg_.channels.size(), 0);

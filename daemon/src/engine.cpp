@@ -26,10 +26,12 @@ inline void bump(std::atomic<std::uint64_t>& a, std::uint64_t n) {
 
 ChannelState::ChannelState(const fusion::ChannelParams& p, std::size_t history_samples,
                            std::int64_t degraded_after_high_samples)
-    : channel(p), aligner(p.ratio, history_samples, kPendingLows, degraded_after_high_samples) {}
+    : channel(p),
+      input(channel, p.ratio, history_samples, kPendingLows, degraded_after_high_samples) {}
 
-Engine::Engine(std::vector<EngineChannel> channels, std::vector<FusedRing*> sinks)
-    : channels_(std::move(channels)), sinks_(std::move(sinks)) {}
+Engine::Engine(std::vector<EngineChannel> channels, std::vector<FusedRing*> sinks,
+               acquisition::Doorbell* bell)
+    : channels_(std::move(channels)), sinks_(std::move(sinks)), bell_(bell) {}
 
 Engine::~Engine() {
   stop();
@@ -43,6 +45,7 @@ void Engine::start() {
 void Engine::stop() {
   if (!thread_.joinable()) return;
   thread_.request_stop();
+  if (bell_ != nullptr) bell_->ring();  // out of its wait now, not at the timeout
   thread_.join();
   // Fuse what is still queued so nothing acquired before the stop is lost.
   for (int i = 0; i < 64 && run_once(); ++i) {
@@ -64,11 +67,21 @@ void Engine::thread_main(std::stop_token stop) {
       std::this_thread::sleep_for(10ms);
       continue;
     }
+    // Read before the pass: a block published during it rings after this, so the wait below
+    // returns at once instead of missing it.
+    const std::uint32_t seen = bell_ != nullptr ? bell_->seen() : 0;
     const bool worked = run_once();
     status_.heartbeat.fetch_add(1, kRelaxed);
-    // Idle: sleep briefly. 200 us keeps the added latency far below a block's duration while
-    // costing a few thousand wake-ups per second at most.
-    if (!worked) std::this_thread::sleep_for(200us);
+    if (worked) continue;
+    if (bell_ != nullptr) {
+      // Idle until a queue's producer rings: one wake-up per burst of blocks instead of one
+      // per 200 us (each costs ~20 us of CPU on a VM, bench/RESULTS.md). The timeout keeps the
+      // heartbeat going and bounds a stop without a ring.
+      bell_->wait(seen, 5ms);
+    } else {
+      // No bell (tests): poll. 200 us keeps the added latency far below a block's duration.
+      std::this_thread::sleep_for(200us);
+    }
   }
 }
 
@@ -81,8 +94,8 @@ bool Engine::run_once() {
     // position inside that block.
     while (acquisition::SampleBlock* b = ch.low->pop()) {
       const std::uint32_t n = std::min(b->count, acquisition::kBlockCapacity);
-      ch.state->aligner.push_low(b->first_index, std::span<const double>(b->samples.data(), n),
-                                 b->flags, ch.state->channel);
+      ch.state->input.push_low(b->first_index, std::span<const double>(b->samples.data(), n),
+                               (b->flags & acquisition::kBlockRestart) != 0U, ch.state->channel);
       ch.low->recycle(b);
       worked = true;
     }
@@ -99,16 +112,14 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
   const std::int64_t t0 = mono_now_ns();
   const std::uint32_t n = std::min(b.count, acquisition::kBlockCapacity);
   auto& out = ch.scratch;
-  const HighResult r = ch.state->aligner.push_high(
-      b.first_index, std::span<const double>(b.samples.data(), n), b.flags,
-      std::span<double>(out.samples.data(), n), ch.state->channel);
+  // The input side writes the kept samples at the front of the scratch block: no move here.
+  const fusion::InputResult r =
+      ch.state->input.push_high(b.first_index, std::span<const double>(b.samples.data(), n),
+                                (b.flags & acquisition::kBlockRestart) != 0U,
+                                std::span<double>(out.samples.data(), n), ch.state->channel);
   ChannelStatus& st = *ch.status;
-  const AlignerCounters& ac = ch.state->aligner.counters();
+  const fusion::InputCounters& ac = ch.state->input.counters();
   if (r.count > 0) {
-    if (r.skip > 0) {
-      std::copy(out.samples.begin() + r.skip, out.samples.begin() + r.skip + r.count,
-                out.samples.begin());
-    }
     double sum_sq = 0.0;
     double peak = 0.0;
     for (std::uint32_t i = 0; i < r.count; ++i) {
@@ -133,8 +144,11 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
     const fusion::ChannelStats cs = ch.state->channel.stats();
     out.channel = ch.info.id;
     out.count = r.count;
-    out.flags = r.flags | (b.flags & (acquisition::kBlockGapBefore | acquisition::kBlockRestart |
-                                      acquisition::kBlockClipped));
+    std::uint32_t flags = 0;
+    if (r.gap_before) flags |= outputs::kFusedGapBefore;
+    if (r.degraded) flags |= outputs::kFusedDegraded;
+    out.flags = flags | (b.flags & (acquisition::kBlockGapBefore | acquisition::kBlockRestart |
+                                    acquisition::kBlockClipped));
     // A lagged channel emits the samples measured `lag` periods before this block's: they keep
     // their own index and acquisition time, the lag is publish delay (docs/fusion.md).
     const std::int64_t lag = ch.state->channel.lag_samples();
@@ -187,7 +201,7 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
   st.low_gap_samples.store(ac.low_gap_samples, kRelaxed);
   st.epochs.store(ac.epochs, kRelaxed);
   st.degraded_events.store(ac.degraded_events, kRelaxed);
-  st.degraded.store(ch.state->aligner.degraded() ? 1 : 0, kRelaxed);
+  st.degraded.store(ch.state->input.degraded() ? 1 : 0, kRelaxed);
 
   const double dt = static_cast<double>(mono_now_ns() - t0) * 1e-9;
   std::size_t k = 0;

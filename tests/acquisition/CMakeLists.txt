@@ -8,7 +8,7 @@ vibfuse_add_test(acquisition_tests
   DEPS vibfuse::acquisition
   LABELS acquisition)
 vibfuse_add_test(acquisition_stress
-  SOURCES test_stress.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
+  SOURCES test_stress.cpp test_doorbell.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
   DEPS vibfuse::acquisition
   LABELS acquisition tsan)
 if(TARGET vibfuse::source_simulated)

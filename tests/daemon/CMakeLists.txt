@@ -2,7 +2,7 @@ if(NOT TARGET vibfuse::engine)
   return()
 endif()
 vibfuse_add_test(daemon_tests
-  SOURCES config_test.cpp aligner_test.cpp engine_test.cpp delay_test.cpp reload_test.cpp tacho_test.cpp
+  SOURCES config_test.cpp engine_test.cpp delay_test.cpp reload_test.cpp tacho_test.cpp
           process_link_test.cpp
   DEPS vibfuse::engine
   LABELS daemon)

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "vibfuse/fusion/channel.hpp"
+#include "vibfuse/fusion/channel_input.hpp"
 
 // GCC sees the replacement delete free() what the replacement new malloc()ed through inlined
 // std::allocator and cannot tell they pair up; they do.
@@ -86,6 +87,67 @@ std::size_t allocations_while_running(const ChannelParams& p) {
   return g_allocations.load() - before;
 }
 
+/// The same channel behind its input side, as the daemon runs it: every path of the input side
+/// (early, late and too-late low samples, pending overflow, gaps in both streams, overlap, a
+/// sample-clock restart, degraded mode) is taken after the warm-up.
+std::size_t allocations_through_input(const ChannelParams& p) {
+  Channel c(p);
+  ChannelInput in(c, p.ratio, 4 * static_cast<std::size_t>(p.ratio), 8, 3 * p.ratio);
+  const auto r = static_cast<std::int64_t>(p.ratio);
+  std::vector<double> x2(static_cast<std::size_t>(r) * 4), x1(4), out(x2.size());
+  std::int64_t hi = 0, lo = 0;  // next stream indices
+  auto high = [&](bool restart = false) {
+    for (std::size_t i = 0; i < x2.size(); ++i) x2[i] = 0.001 * static_cast<double>(i % 97);
+    (void)in.push_high(hi, x2, restart, out, c);
+    hi += static_cast<std::int64_t>(x2.size());
+  };
+  auto low = [&](std::size_t n, bool restart = false) {
+    for (std::size_t i = 0; i < n; ++i) x1[i] = 0.01 * static_cast<double>(lo + 1);
+    in.push_low(lo, std::span<const double>(x1.data(), n), restart, c);
+    lo += static_cast<std::int64_t>(n);
+  };
+  auto run = [&](int rounds) {
+    for (int b = 0; b < rounds; ++b) {
+      low(4);  // early: waits for its partners
+      high();
+      high();
+      low(4);   // late: partners in the history
+      hi += r;  // a high-rate gap
+      lo += 1;  // and a low-rate one
+      high();
+      lo = hi / r;
+      hi -= r;  // overlap: the first r samples again
+      high();
+      for (int j = 0; j < 3; ++j) low(4);  // pending overflow (capacity 8)
+      for (int j = 0; j < 6; ++j) high();  // quartz falls behind: degraded
+      if (b % 5 == 4) {                    // a source restart: both clocks back to 0
+        hi = 0;
+        lo = 0;
+        high(true);
+        low(4, true);
+      }
+      (void)c.stats();
+      (void)in.counters();
+    }
+  };
+  run(10);  // warm-up
+  const std::size_t before = g_allocations.load();
+  run(200);
+  const std::size_t n = g_allocations.load() - before;
+  // The input side really took those paths.
+  const InputCounters& k = in.counters();
+  EXPECT_GT(k.high_gaps, 0U);
+  EXPECT_GT(k.low_gaps, 0U);
+  EXPECT_GT(k.overlap_samples, 0U);
+  EXPECT_GT(k.epochs, 0U);
+  EXPECT_GT(k.degraded_events, 0U);
+  if (!c.pairs_by_index()) {
+    EXPECT_GT(k.paired_late, 0U);
+    EXPECT_GT(k.pending_overflow, 0U);
+  }
+  return n;
+}
+
 TEST(Allocation, NoneAfterConstructionForEveryMethod) {
   // The counter works: a vector allocates.
   const std::size_t before = g_allocations.load();
@@ -112,8 +174,27 @@ TEST(Allocation, NoneAfterConstructionForEveryMethod) {
         EXPECT_EQ(allocations_while_running(p), 0u)
             << "drift " << static_cast<int>(dm) << " denoise " << static_cast<int>(nm) << " order "
             << order;
+        EXPECT_EQ(allocations_through_input(p), 0u)
+            << "through the input side: drift " << static_cast<int>(dm) << " denoise "
+            << static_cast<int>(nm) << " order " << order;
       }
     }
+  }
+}
+
+TEST(Allocation, NoneThroughTheInputSideWithThePointObservation) {
+  // The point observation is the one whose partners the input side meets itself (history,
+  // pending ring, split blocks); the window observation and joint pair by index.
+  for (auto dm : {DriftMethod::faithful, DriftMethod::local_poly}) {
+    ChannelParams p;
+    p.method = FusionMethod::two_stage;
+    p.ratio = 16;
+    p.fs2_hz = 3200.0;
+    p.drift.method = dm;
+    p.drift.observation = DriftObservation::point;
+    p.drift.anchor_period_s = 0.5;
+    ASSERT_FALSE(Channel(p).pairs_by_index());
+    EXPECT_EQ(allocations_through_input(p), 0u) << "drift " << static_cast<int>(dm);
   }
 }
 
@@ -132,6 +213,8 @@ TEST(Allocation, NoneAfterConstructionForTheJointMethod) {
         p.denoise.signal_bandwidth_hz = 400.0;
         EXPECT_EQ(allocations_while_running(p), 0u)
             << "corner " << corner_hz << " lag " << lag_s << " q " << q;
+        EXPECT_EQ(allocations_through_input(p), 0u)
+            << "through the input side: corner " << corner_hz << " lag " << lag_s << " q " << q;
       }
     }
   }

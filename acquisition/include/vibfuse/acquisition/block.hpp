@@ -10,6 +10,8 @@
 #include <memory>
 #include <vector>
 
+#include "vibfuse/acquisition/doorbell.hpp"
+
 namespace vibfuse::acquisition {
 
 /// Samples per block at most. 512 samples is 20 ms at 25.6 kHz: small enough for latency, big
@@ -66,6 +68,9 @@ class StreamQueue {
   /// Producer: hands a filled block over. Never blocks: when the ring is full the block is
   /// dropped (counted) and kept for the next acquire(). Returns false when dropped.
   bool publish(SampleBlock* block);
+  /// The consumer's doorbell, rung after every published block (null: none; the consumer
+  /// polls). Settable from any thread; the bell must outlive the queue's producer.
+  void set_doorbell(Doorbell* bell) { bell_.store(bell, std::memory_order_release); }
 
   /// Consumer: next block in order, or nullptr when none is waiting.
   SampleBlock* pop();
@@ -86,6 +91,7 @@ class StreamQueue {
   boost::lockfree::spsc_queue<SampleBlock*> data_;
   boost::lockfree::spsc_queue<SampleBlock*> free_;
   SampleBlock* spare_ = nullptr;  // producer-only: a block whose publish failed
+  std::atomic<Doorbell*> bell_{nullptr};
   QueueCounters counters_;
 };
 

@@ -85,6 +85,9 @@ class Daemon {
   std::vector<std::shared_ptr<web::Mount>> pub_mounts_;  ///< per publisher (parallel), or null
   std::vector<outputs::ChannelInfo> infos_;              ///< the running channel table
   std::unique_ptr<MetricsBridge> bridge_;
+  /// Rung by every stream queue's producer; the fusion thread sleeps on it. Declared before the
+  /// queues so it outlives them.
+  acquisition::Doorbell bell_;
   std::vector<std::unique_ptr<acquisition::StreamQueue>> queues_;  // index = stream id
   std::vector<std::unique_ptr<acquisition::SourceHost>> sources_;
   std::vector<std::unique_ptr<FusedRing>> rings_;           // parallel to publishers_

@@ -1,9 +1,10 @@
 #pragma once
-// The fusion engine: one thread that runs every channel's alignment and fusion::Channel block by
-// block, and hands each fused block to every publisher's own SPSC ring. It never blocks, never
-// allocates and never logs while running; everything it knows is published through relaxed
-// atomics (ChannelStatus, EngineStatus) that the daemon's housekeeping thread turns into metrics,
-// log lines and watchdog pings.
+// The fusion engine: one thread that hands every channel's stream blocks to its
+// fusion::ChannelInput (which pairs them and drives the fusion::Channel) block by block, and hands
+// each fused block to every publisher's own SPSC ring. It never blocks, never allocates and never
+// logs while running; everything it knows is published through relaxed atomics (ChannelStatus,
+// EngineStatus) that the daemon's housekeeping thread turns into metrics, log lines and watchdog
+// pings.
 
 #include <boost/lockfree/spsc_queue.hpp>
 
@@ -16,10 +17,10 @@
 #include <vector>
 
 #include "vibfuse/acquisition/block.hpp"
-#include "vibfuse/daemon/aligner.hpp"
 #include "vibfuse/daemon/process_link.hpp"
 #include "vibfuse/daemon/tacho_link.hpp"
 #include "vibfuse/fusion/channel.hpp"
+#include "vibfuse/fusion/channel_input.hpp"
 #include "vibfuse/outputs/publisher.hpp"
 
 namespace vibfuse::daemon {
@@ -59,7 +60,7 @@ struct ChannelState {
   ChannelState(const fusion::ChannelParams& p, std::size_t history_samples,
                std::int64_t degraded_after_high_samples);
   fusion::Channel channel;
-  Aligner<fusion::Channel> aligner;
+  fusion::ChannelInput input;  ///< pairs the two streams and drives `channel`
 };
 
 /// Everything the engine needs for one channel. The queues belong to the daemon and must outlive
@@ -139,7 +140,10 @@ struct EngineStatus {
 /// thread; status() and the channels' status objects from any thread.
 class Engine {
  public:
-  Engine(std::vector<EngineChannel> channels, std::vector<FusedRing*> sinks);
+  /// `bell`: rung by the stream queues' producers (StreamQueue::set_doorbell); the idle thread
+  /// sleeps on it instead of polling. Null: it polls every 200 us (tests driving the engine).
+  Engine(std::vector<EngineChannel> channels, std::vector<FusedRing*> sinks,
+         acquisition::Doorbell* bell = nullptr);
   ~Engine();
   Engine(const Engine&) = delete;
   Engine& operator=(const Engine&) = delete;
@@ -171,6 +175,7 @@ class Engine {
   std::vector<FusedRing*> sinks_;
   EngineStatus status_;
   std::atomic<bool> stall_{false};  // stall_for_test(): one relaxed load per loop pass
+  acquisition::Doorbell* bell_ = nullptr;
   std::jthread thread_;
 };
 

@@ -191,10 +191,12 @@ class Channel {
   /// The output lag, high-rate samples (0 = causal).
   [[nodiscard]] std::int64_t lag_samples() const;
 
-  /// True for the joint method: it pairs quartz and piezo samples by index itself, so a caller
-  /// may pass each stream's samples as they come (update_low's x2_at_rk1 is not used) and need
-  /// not split process() at the low-rate instants.
-  [[nodiscard]] bool pairs_by_index() const { return joint_ != nullptr; }
+  /// True for the joint method and the two-stage window observation: they pair quartz and
+  /// piezo samples by index themselves (their piezo side is a filtered or averaged stretch, not
+  /// one sample), so a caller passes each stream's samples as they come (update_low's x2_at_rk1
+  /// is not used) and need not split process() at the low-rate instants. Only the two-stage
+  /// point observation needs its partner handed over (ChannelInput does that).
+  [[nodiscard]] bool pairs_by_index() const { return joint_ != nullptr || windowed_; }
 
   /// Drift estimate at high-rate index k2, unit.
   [[nodiscard]] double drift_at(std::int64_t k2) const;

@@ -1,14 +1,23 @@
 #pragma once
-// Pairing of the low-rate and high-rate streams of one channel, by sample index.
+// The input side of a fusion::Channel: the one place that turns the two streams' blocks into
+// the channel's sample indices and pairs them (docs/fusion.md, "Input side"). Pure computation,
+// like the rest of fusion/: no threads, no I/O, no allocation after construction.
 //
 // Both sensors share one clock (the paper's hardware assumption), so low-rate sample k1 was taken
-// at the same instant as high-rate sample r*k1. The aligner pairs them by index, never by arrival
-// time: a late low-rate sample still finds its partner in a bounded ring of recent high-rate
-// samples, an early one waits in a small pending ring until its partner arrives, and a gap in
-// either stream (a jump in the indices) is counted without ever shifting later pairs. After a
-// high-rate gap the denoiser's window is stale, so it is restarted.
+// at the same instant as high-rate sample r*k1. They are paired by index, never by arrival
+// time. A gap in either stream (a jump in the indices) is counted without ever shifting later
+// pairs; after a high-rate gap the denoiser's window is stale, so it is restarted. Degraded
+// mode (the quartz silent for too long) is decided here too.
 //
-// A source restart may restart its sample clock at 0. Blocks flagged kBlockRestart whose index
+// Who meets the partners: a fuser that pairs by index itself (Channel::pairs_by_index(): the
+// joint method, whose observation is the quartz-filtered piezo, and the two-stage window
+// observation, whose piezo side is a window mean) gets each stream's samples as they come and
+// every high-rate block whole. For the point observation the partner is one piezo sample, and
+// this class meets it: a late low-rate sample finds it in a bounded ring of recent high-rate
+// samples, an early one waits in a small pending ring, and process() is split at the partner so
+// that sample r*k1 is corrected with the estimate that includes k1.
+//
+// A source restart may restart its sample clock at 0. Blocks flagged as a restart whose index
 // goes backwards open a new "epoch": both streams are rebased onto fresh channel indices past
 // everything seen, so the filter (whose drift model lives on the channel's time axis) keeps its
 // state and the pairing stays exact. Backwards indices without that flag are bad input: the
@@ -20,14 +29,13 @@
 #include <span>
 #include <vector>
 
-#include "vibfuse/acquisition/block.hpp"
-#include "vibfuse/outputs/publisher.hpp"
+#include "vibfuse/fusion/channel.hpp"
 
-namespace vibfuse::daemon {
+namespace vibfuse::fusion {
 
-/// Counters of one aligner; owned and written by the fusion thread only (plain integers; the
-/// engine copies them into atomics for readers).
-struct AlignerCounters {
+/// Counters of one channel's input side; owned and written by its thread only (plain integers;
+/// the daemon's engine copies them into atomics for readers, docs/metrics.md names them).
+struct InputCounters {
   std::uint64_t high_samples = 0;      ///< high-rate samples accepted
   std::uint64_t low_samples = 0;       ///< low-rate samples accepted
   std::uint64_t high_gaps = 0;         ///< jumps in the high-rate indices
@@ -44,41 +52,46 @@ struct AlignerCounters {
 };
 
 /// Where the processed part of a high-rate block landed. Plain data.
-struct HighResult {
+struct InputResult {
   std::int64_t first_k2 = 0;  ///< channel index of the first processed sample
   std::uint32_t skip = 0;     ///< input samples dropped at the front (overlap)
-  std::uint32_t count = 0;    ///< samples processed (written to out[skip ...])
-  std::uint32_t flags = 0;    ///< outputs::FusedFlag bits
+  std::uint32_t count = 0;    ///< samples processed, written to out[0 .. count)
+  bool gap_before = false;    ///< a gap or an epoch start precedes this block
+  bool degraded = false;      ///< the channel is in degraded mode (no recent quartz pair)
 };
 
-/// Aligns one channel's two streams and drives a Fuser (fusion::Channel, or a test double with
-/// the same update_low / process / reset_denoiser members). Not thread-safe: the fusion thread
-/// owns it. No allocation after construction.
+/// Aligns one channel's two streams and drives a Fuser: fusion::Channel (ChannelInput), or a
+/// test double with the same update_low / process / reset_denoiser members. Not thread-safe:
+/// one owner thread (the daemon's fusion thread). No allocation after construction.
 template <class Fuser>
-class Aligner {
+class BasicChannelInput {
  public:
-  /// `ratio` = r; `history_samples`: how far back (high-rate samples) a late low-rate sample can
-  /// still be paired; `degraded_after_high_samples`: degraded when the newest high-rate sample is
-  /// this far past the last paired one.
-  Aligner(int ratio, std::size_t history_samples, std::size_t pending_capacity,
-          std::int64_t degraded_after_high_samples)
+  /// For `f` (which it drives afterwards); `ratio` = r; `history_samples`: how far back
+  /// (high-rate samples) a late low-rate sample can still be paired; `pending_capacity`: early
+  /// low-rate samples kept; `degraded_after_high_samples`: degraded when the newest high-rate
+  /// sample is this far past the last paired one. A fuser that pairs by index itself needs no
+  /// history and no pending ring, so none is allocated (16 bytes per history sample: 4 MiB for
+  /// 64 channels at 51.2 kHz with 50 ms).
+  BasicChannelInput(const Fuser& f, int ratio, std::size_t history_samples,
+                    std::size_t pending_capacity, std::int64_t degraded_after_high_samples)
       : r_(ratio), degraded_after_(degraded_after_high_samples) {
+    const bool own_pairing = !pairs_by_index(f);
     std::size_t n = 1;
-    while (n < std::max<std::size_t>(history_samples, 2)) n <<= 1;
+    while (own_pairing && n < std::max<std::size_t>(history_samples, 2)) n <<= 1;
     mask_ = n - 1;
     hist_val_.assign(n, 0.0);
     hist_tag_.assign(n, kNone);
-    pending_.resize(std::max<std::size_t>(pending_capacity, 1));
+    pending_.resize(own_pairing ? std::max<std::size_t>(pending_capacity, 1) : 1);
   }
 
-  /// A block of low-rate samples x1 with stream indices first_index...
-  void push_low(std::int64_t first_index, std::span<const double> x1, std::uint32_t flags,
-                Fuser& f) {
+  /// A block of low-rate samples x1 with stream indices first_index...; `restart`: the source
+  /// says its sample clock may have restarted (acquisition::kBlockRestart).
+  void push_low(std::int64_t first_index, std::span<const double> x1, bool restart, Fuser& f) {
     if (x1.empty()) return;
     std::int64_t k1 = first_index + base1_;
     std::size_t skip = 0;
     if (have_low_ && k1 < next_low_) {
-      if ((flags & acquisition::kBlockRestart) != 0U) {
+      if (restart) {
         rebase_low(first_index);
         k1 = first_index + base1_;
       } else {
@@ -130,19 +143,21 @@ class Aligner {
     next_low_ = k1;
   }
 
-  /// A block of high-rate samples: corrected and denoised into out (same size as x2), with the
-  /// low-rate updates whose partners fall inside it applied at their exact positions.
-  HighResult push_high(std::int64_t first_index, std::span<const double> x2, std::uint32_t flags,
-                       std::span<double> out, Fuser& f) {
-    HighResult res;
+  /// A block of high-rate samples: corrected and denoised into out[0 .. result.count) (out
+  /// holds at least x2.size() samples; it may alias x2), with the low-rate updates whose
+  /// partners fall inside it applied at their exact positions. Samples dropped at the front
+  /// (overlap) are result.skip; `restart` as for push_low.
+  InputResult push_high(std::int64_t first_index, std::span<const double> x2, bool restart,
+                        std::span<double> out, Fuser& f) {
+    InputResult res;
     if (x2.empty()) return res;
     std::int64_t k2 = first_index + base2_;
     std::size_t skip = 0;
     if (have_high_ && k2 < next_high_) {
-      if ((flags & acquisition::kBlockRestart) != 0U) {
+      if (restart) {
         rebase_high(first_index);
         k2 = first_index + base2_;
-        res.flags |= outputs::kFusedGapBefore;
+        res.gap_before = true;
         f.reset_denoiser();
       } else {
         skip = static_cast<std::size_t>(
@@ -161,15 +176,18 @@ class Aligner {
     if (k2 > next_high_) {
       ++c_.high_gaps;
       c_.high_gap_samples += static_cast<std::uint64_t>(k2 - next_high_);
-      res.flags |= outputs::kFusedGapBefore;
+      res.gap_before = true;
       f.reset_denoiser();
     }
     const std::size_t n = x2.size() - skip;
+    // The kept samples, and where they land: at the front of out, so the caller needs no move.
+    const std::span<const double> in = x2.subspan(skip, n);
+    const std::span<double> dst = out.subspan(0, n);
     const std::int64_t end = k2 + static_cast<std::int64_t>(n);
     std::size_t pos = 0;
     if (pairs_by_index(f)) {
       pos = n;  // no split: the fuser applies its low-rate updates where they belong
-      f.process(k2, x2.subspan(skip, n), out.subspan(skip, n));
+      f.process(k2, in, dst);
     }
     // Early low samples whose partner was in the gap can never be paired.
     while (pending_size_ > 0 && pending_[pending_head_].k1 * r_ < k2) {
@@ -180,26 +198,26 @@ class Aligner {
       const std::int64_t k = k2 + static_cast<std::int64_t>(i);
       const std::size_t slot = static_cast<std::size_t>(k) & mask_;
       hist_tag_[slot] = k;
-      hist_val_[slot] = x2[skip + i];
+      hist_val_[slot] = in[i];
     }
     while (pos < n && pending_size_ > 0 && pending_[pending_head_].k1 * r_ < end) {
       const Pending p = pending_[pending_head_];
       pop_pending();
       const auto at = static_cast<std::size_t>(p.k1 * r_ - k2);
       if (at > pos) {
-        f.process(k2 + static_cast<std::int64_t>(pos), x2.subspan(skip + pos, at - pos),
-                  out.subspan(skip + pos, at - pos));
+        f.process(k2 + static_cast<std::int64_t>(pos), in.subspan(pos, at - pos),
+                  dst.subspan(pos, at - pos));
       }
       pos = at;
       // The partner was taken at the same instant; update first so it is corrected with the
       // estimate that includes it.
-      f.update_low(p.k1, p.x1, x2[skip + at]);
+      f.update_low(p.k1, p.x1, in[at]);
       ++c_.paired;
       last_paired_k2_ = std::max(last_paired_k2_, p.k1 * r_);
     }
     if (pos < n) {
-      f.process(k2 + static_cast<std::int64_t>(pos), x2.subspan(skip + pos, n - pos),
-                out.subspan(skip + pos, n - pos));
+      f.process(k2 + static_cast<std::int64_t>(pos), in.subspan(pos, n - pos),
+                dst.subspan(pos, n - pos));
     }
     next_high_ = end;
     c_.high_samples += n;
@@ -208,16 +226,16 @@ class Aligner {
     const bool now_degraded = (end - 1 - ref) > degraded_after_;
     if (now_degraded && !degraded_) ++c_.degraded_events;
     degraded_ = now_degraded;
-    if (degraded_) res.flags |= outputs::kFusedDegraded;
+    res.degraded = degraded_;
     res.first_k2 = k2;
     res.count = static_cast<std::uint32_t>(n);
     return res;
   }
 
   [[nodiscard]] bool degraded() const { return degraded_; }
-  /// True when `f` pairs the two streams by index itself (fusion::Channel with the joint
-  /// method): the aligner then only handles overlap, gaps, epochs and degraded mode, and hands
-  /// every block over whole, without keeping a history of its own.
+  /// True when `f` pairs the two streams by index itself (Channel::pairs_by_index()): this
+  /// class then only handles overlap, gaps, epochs and degraded mode, and hands every block
+  /// over whole, without keeping a history of its own.
   static bool pairs_by_index(const Fuser& f) {
     if constexpr (requires { f.pairs_by_index(); }) {
       return f.pairs_by_index();
@@ -225,7 +243,7 @@ class Aligner {
       return false;
     }
   }
-  [[nodiscard]] const AlignerCounters& counters() const { return c_; }
+  [[nodiscard]] const InputCounters& counters() const { return c_; }
   [[nodiscard]] std::size_t pending() const { return pending_size_; }
   [[nodiscard]] int ratio() const { return r_; }
 
@@ -291,7 +309,12 @@ class Aligner {
   std::int64_t epoch_base2_ = 0;
   bool epoch_open_ = false;  ///< one stream rebased, the other not yet
   bool degraded_ = false;
-  AlignerCounters c_;
+  InputCounters c_;
 };
 
-}  // namespace vibfuse::daemon
+/// The production input side: the one a daemon channel runs in front of its fusion::Channel.
+/// Instantiated once in fusion/ (channel_input.cpp, built with fusion's optimisation).
+using ChannelInput = BasicChannelInput<Channel>;
+extern template class BasicChannelInput<Channel>;
+
+}  // namespace vibfuse::fusion
