@@ -280,8 +280,9 @@ void expect_late_quartz_changes_nothing(DriftObservation obs) {
   EXPECT_GT(early.second, static_cast<std::uint64_t>(blocks));
   EXPECT_EQ(late.second, early.second);
   EXPECT_DOUBLE_EQ(late.first, early.first);
-  // And it is a drift estimate: 0.2 + 0.05 t at the end (t = 50 s).
-  EXPECT_NEAR(early.first, 0.2 + 0.05 * 50.0, 0.01);
+  // And it is a drift estimate: 0.2 + 0.05 t at the last sample (t = 4 s).
+  const double t_end = static_cast<double>(block * blocks - 1) / p.fs2_hz;
+  EXPECT_NEAR(early.first, 0.2 + 0.05 * t_end, 0.01);
 }
 
 TEST(ChannelInputPairing, LateQuartzGivesTheSameDriftPointObservation) {
