@@ -8,7 +8,7 @@ vibfuse_add_test(acquisition_tests
   DEPS vibfuse::acquisition
   LABELS acquisition)
 vibfuse_add_test(acquisition_stress
-  SOURCES stress_test.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
+  SOURCES stress_test.cpp doorbell_test.cpp ${PROJECT_SOURCE_DIR}/tests/support/watchdog.cpp
   DEPS vibfuse::acquisition
   LABELS acquisition tsan)
 if(TARGET vibfuse::source_simulated)
