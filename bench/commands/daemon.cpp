@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -102,12 +103,14 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
          std::to_string(c) + ", ratio: " + std::to_string(ratio) +
          ", max_low_delay_s: 0.05, labels: {machine: bench}}\n";
   }
-  // 64 channels at 51.2 kHz are 6 400 blocks/s: the 256-block default ring is 40 ms, too short
-  // for the monitor's per-hop bursts (every channel hops at once); 1024 blocks (160 ms) unless
-  // --publisher-queue says otherwise.
+  // Every publisher ring (the probe's too) holds the same time of every channel's blocks,
+  // --publisher-queue-s (0.16 s: 1024 blocks at 64 x 51.2 kHz, 6 400 blocks/s, where the 256-block
+  // default of 40 ms was too short for the monitor on a loaded machine; 128 at 16 x 25.6 kHz),
+  // unless --publisher-queue gives a block count.
   const bool any = monitoring || stream || recorder;
   s += any ? "http: {listen: \"127.0.0.1:0\"}\noutputs:\n" : "http: {enabled: false}\noutputs:\n";
-  s += "  publishers:\n    - {name: probe, type: latency-probe, queue_blocks: 1024}\n";
+  s += "  publishers:\n    - {name: probe, type: latency-probe, queue_blocks: " +
+       std::to_string(publisher_queue) + "}\n";
   if (monitoring) {
     s +=
         "    - {name: monitor, type: monitoring, queue_blocks: " + std::to_string(publisher_queue) +
@@ -184,7 +187,8 @@ int run(const std::vector<std::string>& args) {
   std::string speed = "realtime";
   std::string publishers = "probe";
   std::string dump;
-  int publisher_queue = 1024;
+  int publisher_queue = 0;  // 0: from publisher_queue_s
+  double publisher_queue_s = 0.16;
   int live_clients = 0;
   // The monitoring publisher's settings as one YAML flow mapping (default: the example's {}),
   // e.g. to measure operating states, learned baselines and spectral alarms (bench/RESULTS.md).
@@ -203,13 +207,22 @@ int run(const std::vector<std::string>& args) {
   app.add_option("--publishers", publishers, "the publishers beside the probe")
       ->check(CLI::IsMember({"probe", "full", "monitoring", "stream", "recorder"}));
   app.add_option("--dump", dump, "write each block's delay to this CSV file")->option_text("CSV");
-  app.add_option("--publisher-queue", publisher_queue, "blocks per publisher queue")
+  app.add_option("--publisher-queue", publisher_queue,
+                 "blocks per publisher queue (default: --publisher-queue-s of blocks)")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--publisher-queue-s", publisher_queue_s,
+                 "seconds of every channel's blocks per publisher queue")
       ->check(CLI::PositiveNumber);
   app.add_option("--monitoring-settings", monitoring_settings,
                  "the monitoring publisher's settings as one YAML flow mapping");
   app.add_option("--live-clients", live_clients, "WebSocket live clients to attach")
       ->check(CLI::NonNegativeNumber);
   if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
+  if (publisher_queue == 0) {
+    publisher_queue =
+        std::max(16, static_cast<int>(std::ceil(channels * rate / acquisition::kBlockCapacity *
+                                                publisher_queue_s)));
+  }
   const bool monitoring = publishers == "full" || publishers == "monitoring";
   const bool stream = publishers == "full" || publishers == "stream";
   const bool recorder = publishers == "full" || publishers == "recorder";

@@ -18,6 +18,7 @@
 
 #include "metrics_bridge.hpp"
 #include "publisher_host.hpp"
+#include "shared_history.hpp"
 #include "vibfuse/acquisition/supervise.hpp"
 #include "vibfuse/web/mount.hpp"
 
@@ -148,11 +149,16 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
   const DaemonConfig& cur = cfg_;
   const std::vector<outputs::ChannelInfo> infos = channel_table(next);
   const bool table_kept = running_ && same_table(infos, infos_);
+  // The shared history the publishers read (shared_history.hpp); one of a new size restarts them.
+  const auto history_cap = shared_history_capacity(next.outputs.publishers, registries_, infos);
+  const bool history_kept = table_kept && history_cap == history_cap_;
+  std::shared_ptr<outputs::SampleHistory> history =
+      history_kept ? history_ : make_shared_history(history_cap);
 
   // --- Publishers first: a changed one must come up before anything else is touched. ---------
   std::vector<int> pub_from(next.outputs.publishers.size(), -1);  // old index kept, or -1
   std::vector<bool> old_pub_kept(publishers_.size(), false);
-  for (std::size_t i = 0; table_kept && i < next.outputs.publishers.size(); ++i) {
+  for (std::size_t i = 0; history_kept && i < next.outputs.publishers.size(); ++i) {
     for (std::size_t j = 0; j < publishers_.size(); ++j) {
       if (!old_pub_kept[j] &&
           same_publisher(next.outputs.publishers[i], cur.outputs.publishers[j])) {
@@ -190,7 +196,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
       pub_mounts[i] = std::make_shared<web::Mount>(desc->http_prefixes);
     }
     pubs[i] = std::make_unique<PublisherHost>(pc, *desc, infos, *rings[i], registry_.get(),
-                                              pub_mounts[i].get());
+                                              pub_mounts[i].get(), history.get());
     pubs[i]->start();
     started.push_back(i);
   }
@@ -399,6 +405,9 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
   cfg_ = std::move(next);
   http_.set_site({infos_, mounts_});
   engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks));
+  history_ = std::move(history);
+  history_cap_ = history_cap;
+  engine_->set_history(history_.get());
   bridge_->new_engine();
   bridge_->bind(cfg_, *engine_, sources_, publishers_, queues_);
   last_degraded_.assign(cfg_.channels.size(), 0);
@@ -423,6 +432,8 @@ void Daemon::teardown() {
   rings_.clear();
   pub_mounts_.clear();
   engine_.reset();
+  history_.reset();
+  history_cap_.clear();
   running_ = false;
 }
 

@@ -160,6 +160,10 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
     }
     out.process_value = ch.process ? ch.process->value(out.fused_time_ns)
                                    : std::numeric_limits<double>::quiet_NaN();
+    // The history first: a publisher that pops this block may read its samples there at once.
+    if (history_ != nullptr) {
+      history_->write(out.channel, out.first_index, out.samples.data(), out.count);
+    }
     for (FusedRing* s : sinks_) s->push(out);
 
     st.drift.store(cs.drift, kRelaxed);

@@ -25,13 +25,15 @@ class PublisherHost {
  public:
   PublisherHost(const PublisherConfig& cfg, const outputs::PublisherDescriptor& desc,
                 std::vector<outputs::ChannelInfo> channels, FusedRing& ring,
-                prometheus::Registry* registry, web::Mount* mount)
+                prometheus::Registry* registry, web::Mount* mount,
+                const outputs::SampleHistory* history = nullptr)
       : cfg_(cfg),
         desc_(desc),
         channels_(std::move(channels)),
         ring_(ring),
         registry_(registry),
-        mount_(mount) {}
+        mount_(mount),
+        history_(history) {}
   ~PublisherHost() { stop(); }
 
   void start() {
@@ -60,6 +62,7 @@ class PublisherHost {
             ctx.errors = &errors_;
             ctx.registry = registry_;
             ctx.http = mount_;
+            ctx.history = history_;
             p.run(ctx);
             // Requests arriving while the publisher is rebuilt are refused (503), not queued.
             if (mount_ != nullptr) mount_->set_open(false);
@@ -117,6 +120,7 @@ class PublisherHost {
   FusedRing& ring_;
   prometheus::Registry* registry_;
   web::Mount* mount_;
+  const outputs::SampleHistory* history_;  // the daemon's, outliving this host; may be null
   std::atomic<std::uint64_t> errors_{0};
   std::atomic<bool> polled_{false};
   acquisition::SupervisorCounters supervisor_;

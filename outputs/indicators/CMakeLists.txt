@@ -3,4 +3,4 @@
 vibfuse_add_library(indicators
   SOURCES src/settings.cpp src/engine.cpp src/displacement.cpp
   PUBLIC_DEPS vibfuse::config
-  PRIVATE_DEPS Eigen3::Eigen)
+  PRIVATE_DEPS Eigen3::Eigen vibfuse::outputs)

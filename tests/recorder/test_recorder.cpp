@@ -310,6 +310,58 @@ TEST_F(RecorderTest, EventCaptureByThreshold) {
   EXPECT_EQ(total, 3000U);
 }
 
+// In the daemon the fusion thread writes the shared history ahead of the recorder's ring: the
+// capture's pre-trigger comes from there, the same samples as from the recorder's own copy.
+TEST_F(RecorderTest, EventCaptureReadsThePreTriggerFromASharedHistory) {
+  auto s = settings();
+  s.trigger_abs_threshold_m_s2 = 0.5;
+  s.continuous = false;
+  outputs::SampleHistory shared({Recorder::history_samples(s, chans_[0]) + 400});
+  {
+    Recorder r(s, chans_, nullptr);
+    r.use_history(&shared);
+    for (int k = 0; k < 30; ++k) {
+      const auto b = block(0, k * 100, 100, spike_at_1234);
+      shared.write(0, b.first_index, b.samples.data(), b.count);
+      if (k >= 3) r.consume(block(0, (k - 3) * 100, 100, spike_at_1234));  // 3 blocks behind
+    }
+    for (int k = 27; k < 30; ++k) r.consume(block(0, k * 100, 100, spike_at_1234));
+    r.close();
+    EXPECT_EQ(r.stats().history_lost, 0U);
+  }
+  const auto ev = events();
+  ASSERT_EQ(ev.size(), 1U);
+  const auto x = sox_read(ev[0]);
+  ASSERT_EQ(x.size(), 500U);  // [1034, 1534)
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    ASSERT_EQ(x[i], static_cast<float>(spike_at_1234(1034 + static_cast<std::int64_t>(i)))) << i;
+  }
+  EXPECT_EQ(shared.lost_reads(), 0U);
+}
+
+// A recorder that fell further behind the shared history than it holds finds its pre-trigger
+// gone: the capture is not written short, and the loss is counted.
+TEST_F(RecorderTest, APreTriggerOverwrittenInTheSharedHistoryIsCountedNotWritten) {
+  auto s = settings();
+  s.trigger_abs_threshold_m_s2 = 0.5;
+  s.continuous = false;
+  outputs::SampleHistory shared({Recorder::history_samples(s, chans_[0])});
+  {
+    Recorder r(s, chans_, nullptr);
+    r.use_history(&shared);
+    for (int k = 0; k < 30; ++k) {
+      const auto b = block(0, k * 100, 100, spike_at_1234);
+      shared.write(0, b.first_index, b.samples.data(), b.count);
+    }
+    for (int k = 0; k < 30; ++k) r.consume(block(0, k * 100, 100, spike_at_1234));
+    r.close();
+    EXPECT_EQ(r.stats().history_lost, 1U);
+    EXPECT_EQ(r.stats().events_started, 1U);
+  }
+  EXPECT_TRUE(events().empty());
+  EXPECT_EQ(shared.lost_reads(), 1U);
+}
+
 TEST_F(RecorderTest, ShortPreTriggerWhenTheRingIsNotFullYet) {
   auto s = settings();
   s.continuous = false;

@@ -162,7 +162,7 @@ void ChannelMonitor::on_block(const outputs::FusedBlock& b, double now_s) {
   health(kTachoLost, t, b.tacho_state == static_cast<std::uint8_t>(3));  // orders::TachoState::lost
   engine_.set_external_speed(b.shaft_speed_hz);
   block_process_ = b.process_value;  // the channel's process stream, if the daemon wires one
-  const auto r = engine_.push(std::span<const double>(b.samples.data(), count));
+  const auto r = engine_.push(std::span<const double>(b.samples.data(), count), b.first_index);
   if (r.short_windows > 0) {
     const double rms = engine_.values()[indicators::kAccRms];
     if (std::isfinite(rms)) health(kFlatLine, t, rms < cfg_.health.flat_line_rms_m_s2);

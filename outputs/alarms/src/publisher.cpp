@@ -96,6 +96,7 @@ struct ChannelState {
   std::vector<std::array<prometheus::Gauge*, 2>> thresholds;      // per alarm: alert, danger
   std::optional<CaptureTriggers> captures;
   std::uint64_t last_windows = 0;
+  std::uint64_t last_history_lost = 0;  // engine history_lost_windows already counted
 };
 
 class MonitoringPublisher final : public outputs::Publisher {
@@ -254,8 +255,10 @@ class MonitoringPublisher final : public outputs::Publisher {
       st.name = info.name;
       st.labels = info.labels;
       try {
-        st.monitor = std::make_unique<ChannelMonitor>(cfg_.indicators, cfg_.alarms, info.fs_hz,
-                                                      indicators::EngineOptions{workspace, phase});
+        // With the daemon's shared history the short windows are read from it, not copied here.
+        st.monitor = std::make_unique<ChannelMonitor>(
+            cfg_.indicators, cfg_.alarms, info.fs_hz,
+            indicators::EngineOptions{workspace, phase, ctx.history, info.id});
       } catch (const std::exception& e) {
         spdlog::error("monitoring: channel {} ({} Hz) not monitored: {}", info.name, info.fs_hz,
                       e.what());
@@ -437,6 +440,14 @@ class MonitoringPublisher final : public outputs::Publisher {
     auto& ch = channels_[b.channel];
     ch.monitor->on_block(b, seconds(Clock::now()));
     const auto& c = ch.monitor->engine().counters();
+    // A window whose samples the shared history no longer held (this thread fell behind).
+    if (c.history_lost_windows != ch.last_history_lost) {
+      if (ctx.errors) {
+        ctx.errors->fetch_add(c.history_lost_windows - ch.last_history_lost,
+                              std::memory_order_relaxed);
+      }
+      ch.last_history_lost = c.history_lost_windows;
+    }
     const std::uint64_t windows = c.short_windows + c.displacement_windows;
     if (windows != ch.last_windows) {
       ch.last_windows = windows;
@@ -601,6 +612,17 @@ const outputs::PublisherDescriptor& monitoring_publisher_descriptor() {
           return nullptr;
         }
         return std::make_unique<MonitoringPublisher>(std::move(*s));
+      },
+      {},
+      true,
+      // The short window of each channel's engine, read from the shared history.
+      [](const config::RawNode& settings, const outputs::ChannelInfo& ci) -> std::size_t {
+        config::Diagnostics diag("monitoring");
+        auto s =
+            MonitoringSettings::schema().parse(settings.node, config::Context{diag, settings.path});
+        if (!s || !(ci.fs_hz > 0)) return 0;  // create() reports invalid settings
+        return indicators::next_fast_fft_size(
+            static_cast<std::size_t>(std::lround(s->indicators.window_s * ci.fs_hz)));
       }};
   return d;
 }

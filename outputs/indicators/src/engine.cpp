@@ -4,6 +4,7 @@
 #include "vibfuse/indicators/engine.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -11,6 +12,7 @@
 #include <stdexcept>
 
 #include "displacement.hpp"
+#include "vibfuse/outputs/history.hpp"
 #include "workspace_impl.hpp"
 
 namespace vibfuse::indicators {
@@ -69,7 +71,12 @@ struct ChannelEngine::Impl {
   // --- short window ---
   std::size_t n = 0, hop = 0;
   // The last n samples minus `ref`, float32 (the one copy of the raw window); oldest at ring_pos.
+  // Empty with a shared history, which then holds the window (EngineOptions::history).
   std::vector<float> ring;
+  const outputs::SampleHistory* history = nullptr;
+  std::uint32_t history_channel = 0;
+  std::int64_t block_first = 0;  // sample index of the block being pushed
+  std::int64_t next_first = 0;   // after the last block pushed (push() without an index)
   std::size_t ring_pos = 0;
   double ref = 0;  // subtracted before storing; the first storable sample since reset
   bool ref_set = false;
@@ -110,7 +117,12 @@ struct ChannelEngine::Impl {
   std::optional<DisplacementPath> disp;  // made after the checks above it in the constructor
 
   Impl(const IndicatorSettings& s, double fs_hz, EngineOptions opt)
-      : cfg(s), fs(fs_hz), ws_owner(std::move(opt.workspace)), hop_phase(opt.hop_phase) {
+      : cfg(s),
+        fs(fs_hz),
+        ws_owner(std::move(opt.workspace)),
+        hop_phase(opt.hop_phase),
+        history(opt.history),
+        history_channel(opt.history_channel) {
     if (!(fs > 0) || !std::isfinite(fs)) throw std::invalid_argument("sample rate must be > 0");
     if (!(hop_phase >= 0.0 && hop_phase < 1.0)) {
       throw std::invalid_argument("hop_phase must be in [0, 1)");
@@ -122,7 +134,13 @@ struct ChannelEngine::Impl {
     n = next_fast_fft_size(static_cast<std::size_t>(std::lround(cfg.window_s * fs)));
     if (n < 64) throw std::invalid_argument("window_s holds fewer than 64 samples");
     hop = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(n * (1.0 - cfg.overlap))));
-    ring.assign(n, 0.0F);
+    if (history == nullptr) {
+      ring.assign(n, 0.0F);
+    } else if (history->capacity(history_channel) < n) {
+      throw std::invalid_argument("the shared sample history holds " +
+                                  std::to_string(history->capacity(history_channel)) +
+                                  " samples, fewer than the window's " + std::to_string(n));
+    }
     hann = ws->table({kHannTable, n, 0, 0, 0, 0}, [this] { return hann_table(n); });
     for (const double w : *hann) {
       hann_sum += w;
@@ -245,7 +263,7 @@ struct ChannelEngine::Impl {
     // real window (push() must not allocate).
     // With a shared workspace only the first engine of a size builds them; the buffers were
     // grown above to the largest engine's sizes.
-    compute_short();
+    compute_short(true);
     disp->compute(values[kDisplacementPkPk]);
     if (ws->spec_owner == this) ws->spec_owner = nullptr;  // no window of this channel yet
     if (ws->env_owner == this) ws->env_owner = nullptr;
@@ -287,7 +305,7 @@ struct ChannelEngine::Impl {
           }
         }
       }
-      std::size_t done = 0;
+      std::size_t done = history != nullptr ? run : 0;  // a shared history has them already
       while (done < run) {
         const std::size_t seg = std::min(run - done, n - ring_pos);
         float* dst = &ring[ring_pos];
@@ -305,22 +323,23 @@ struct ChannelEngine::Impl {
       i += run;
       if (to_short > 0) continue;
       to_short = hop;
-      if (last_bad != 0 && total - last_bad < n) {
-        ++counters.invalid_short_windows;
+      const bool tainted = last_bad != 0 && total - last_bad < n;
+      if (tainted || !compute_short(false, block_first + static_cast<std::int64_t>(i))) {
+        ++(tainted ? counters.invalid_short_windows : counters.history_lost_windows);
         for (std::size_t v = 0; v < values.size(); ++v) {
           if (v != kDisplacementPkPk) values[v] = kNaN;
         }
         if (speed_search) speed = kNaN;  // not measured in this window
-      } else {
-        compute_short();
       }
       ++counters.short_windows;
       ++r.short_windows;
     }
   }
 
-  PushResult push(std::span<const double> xs) {
+  PushResult push(std::span<const double> xs, std::int64_t first_index) {
     PushResult r;
+    block_first = first_index;
+    next_first = first_index + static_cast<std::int64_t>(xs.size());
     counters.samples += xs.size();
     const std::size_t bad = count_unstorable(xs.data(), xs.size());
     if (bad > 0) {
@@ -349,14 +368,38 @@ struct ChannelEngine::Impl {
     return 2.0 * sum / (static_cast<double>(n) * hann_sq_sum);
   }
 
-  void compute_short() {
-    // The ring in time order ([ring_pos, n) then [0, ring_pos)) into the double frame, then
-    // straight passes over it with four partial sums each (independent chains: the loops run
-    // at the FPU's throughput instead of its latency).
+  // The window's n samples minus ref, oldest first, into the double frame: from the ring in time
+  // order ([ring_pos, n) then [0, ring_pos)), or those ending before sample index `end` from the
+  // shared history (false when it no longer holds them). The warm-up reads zeros.
+  bool fill_frame(double* frame, bool warm_up, std::int64_t end) {
+    if (history == nullptr) {
+      const std::size_t head = n - ring_pos;
+      for (std::size_t i = 0; i < head; ++i) frame[i] = static_cast<double>(ring[ring_pos + i]);
+      for (std::size_t i = 0; i < ring_pos; ++i) frame[head + i] = static_cast<double>(ring[i]);
+      return true;
+    }
+    if (warm_up) {
+      std::fill(frame, frame + n, 0.0);
+      return true;
+    }
+    std::array<float, 4096> buf{};  // in slices: no window-sized copy of floats
+    const std::int64_t from = end - static_cast<std::int64_t>(n);
+    for (std::size_t i = 0; i < n; i += buf.size()) {
+      const std::size_t k = std::min(buf.size(), n - i);
+      if (!history->read(history_channel, from + static_cast<std::int64_t>(i), k, buf.data())) {
+        return false;
+      }
+      for (std::size_t j = 0; j < k; ++j) frame[i + j] = static_cast<double>(buf[j]) - ref;
+    }
+    return true;
+  }
+
+  // One short window ending before sample index `end`; false: its samples were lost.
+  bool compute_short(bool warm_up, std::int64_t end = 0) {
+    // The frame, then straight passes over it with four partial sums each (independent chains:
+    // the loops run at the FPU's throughput instead of its latency).
     double* frame = ws->frame.data();
-    const std::size_t head = n - ring_pos;
-    for (std::size_t i = 0; i < head; ++i) frame[i] = static_cast<double>(ring[ring_pos + i]);
-    for (std::size_t i = 0; i < ring_pos; ++i) frame[head + i] = static_cast<double>(ring[i]);
+    if (!fill_frame(frame, warm_up, end)) return false;
     const std::size_t n4 = n / 4 * 4;  // n is even; the tail is at most 3 samples
     double s4[4] = {0, 0, 0, 0};
     double lo4[4] = {frame[0], frame[0], frame[0], frame[0]};
@@ -422,6 +465,7 @@ struct ChannelEngine::Impl {
       if (!ob.valid) values[kFirstBand + ob.index] = kNaN;
     }
     if (envelope) compute_envelope();
+    return true;
   }
 
   // The shaft speed of this window: the largest line within the tolerance band around the
@@ -547,7 +591,10 @@ ChannelEngine::ChannelEngine(ChannelEngine&&) noexcept = default;
 ChannelEngine& ChannelEngine::operator=(ChannelEngine&&) noexcept = default;
 
 PushResult ChannelEngine::push(std::span<const double> samples) {
-  return impl_->push(samples);
+  return impl_->push(samples, impl_->next_first);
+}
+PushResult ChannelEngine::push(std::span<const double> samples, std::int64_t first_index) {
+  return impl_->push(samples, first_index);
 }
 void ChannelEngine::reset() {
   impl_->reset();

@@ -15,6 +15,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <array>
 #include <boost/asio/io_context.hpp>
 #include <cerrno>
 #include <chrono>
@@ -95,11 +96,11 @@ struct Recorder::Channel {
   WavWriter rec;
   std::int64_t next_index = 0;    // expected first_index of the next block
   std::uint64_t max_samples = 0;  // per file, from rotate_period_s
-  // Event capture: the pre-trigger ring (float32, as written; pre_n + the allowed event delay),
-  // holding the pre_filled contiguous samples that end at next_index, and the running capture.
-  std::vector<float> pre;
+  // Event capture: the pre-trigger samples are read from the history (the daemon's shared one,
+  // or the recorder's own), which holds the pre_filled contiguous samples that end at the
+  // current position; pre_cap = pre_n + the allowed event delay is the most it may look back.
   std::size_t pre_n = 0;  // samples of event_pre_s
-  std::size_t pre_write = 0;
+  std::size_t pre_cap = 0;
   std::size_t pre_filled = 0;
   WavWriter ev;
   std::uint64_t post_left = 0;
@@ -121,15 +122,22 @@ struct Recorder::Channel {
   std::map<std::string, std::string> labels;
   std::string channel_name;
 
-  void push_pre(const double* x, std::size_t n) {
-    if (pre.empty()) return;
-    for (std::size_t i = 0; i < n; ++i) {
-      pre[pre_write] = static_cast<float>(x[i]);
-      pre_write = pre_write + 1 == pre.size() ? 0 : pre_write + 1;
-    }
-    pre_filled = std::min(pre.size(), pre_filled + n);
+  // Samples [index, index + n) passed: own history (if any) takes them, the look-back grows.
+  void push_pre(outputs::SampleHistory* own, std::int64_t index, const double* x, std::size_t n) {
+    if (pre_cap == 0 || n == 0) return;
+    if (own != nullptr) own->write(id, index, x, n);
+    pre_filled = std::min(pre_cap, pre_filled + n);
   }
 };
+
+std::size_t Recorder::history_samples(const RecorderSettings& s, const outputs::ChannelInfo& ci) {
+  if (!s.channels.empty() &&
+      std::find(s.channels.begin(), s.channels.end(), ci.name) == s.channels.end()) {
+    return 0;
+  }
+  return static_cast<std::size_t>(std::llround(s.event_pre_s * ci.fs_hz)) +
+         static_cast<std::size_t>(std::llround(s.event_max_delay_s * ci.fs_hz));
+}
 
 Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channels,
                    prometheus::Registry* registry, FileOps* ops)
@@ -145,6 +153,7 @@ Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channel
       spdlog::error("recorder: settings.channels names unknown channel '{}'; ignored", n);
     }
   }
+  std::vector<std::size_t> own_cap;  // indexed by ChannelInfo::id like info_
   for (const auto& ci : info_) {
     auto c = std::make_unique<Channel>();
     c->id = ci.id;
@@ -158,14 +167,16 @@ Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channel
     c->max_samples =
         std::max<std::uint64_t>(1, static_cast<std::uint64_t>(s_.rotate_period_s * ci.fs_hz));
     c->pre_n = static_cast<std::size_t>(std::llround(s_.event_pre_s * ci.fs_hz));
-    c->pre.assign(
-        c->pre_n + static_cast<std::size_t>(std::llround(s_.event_max_delay_s * ci.fs_hz)), 0.0F);
+    c->pre_cap = c->enabled ? history_samples(s_, ci) : 0;
+    own_cap.push_back(c->pre_cap);
     if (ops_ != nullptr) {
       c->rec.use(*ops_);
       c->ev.use(*ops_);
     }
     ch_.push_back(std::move(c));
   }
+  own_history_ = std::make_unique<outputs::SampleHistory>(own_cap);
+  history_ = own_history_.get();
   // Retention acts on closed files; the open ones (one per channel) must fit beside them.
   std::uint64_t open_max = 0;
   for (const auto& c : ch_) {
@@ -266,28 +277,34 @@ bool Recorder::start_event(Channel& c, std::int64_t trigger_index, std::int64_t 
   const auto oldest = position - static_cast<std::int64_t>(c.pre_filled);
   const auto from = std::max(oldest, trigger_index - static_cast<std::int64_t>(c.pre_n));
   const auto to = std::min(position, trigger_index + post_n);
-  const std::int64_t first = from < to && !c.pre.empty() ? from : std::max(position, trigger_index);
+  const std::int64_t first = from < to && c.pre_cap > 0 ? from : std::max(position, trigger_index);
   c.side.first_index = first;
   c.side.first_time_ns =
       c.side.trigger_time_ns -
       static_cast<std::int64_t>(static_cast<double>(trigger_index - first) / c.fs_hz * 1e9);
   c.ev_first_index = first;
-  if (from < to && c.pre.size() > 0) {
-    const std::size_t cap = c.pre.size();
-    std::size_t at =
-        (c.pre_write + cap - c.pre_filled + static_cast<std::size_t>(from - oldest)) % cap;
-    std::size_t left = static_cast<std::size_t>(to - from);
+  if (from < to && c.pre_cap > 0) {
+    // In slices through a small buffer: the history is read where it is, never copied whole.
+    std::array<float, 4096> buf{};
     bool ok = true;
-    while (left > 0 && ok) {
-      const std::size_t k = std::min(left, cap - at);
-      ok = c.ev.write(c.pre.data() + at, k);
-      at = (at + k) % cap;
-      left -= k;
+    bool lost = false;
+    for (std::int64_t at = from; at < to && ok; at += static_cast<std::int64_t>(buf.size())) {
+      const auto k = static_cast<std::size_t>(
+          std::min<std::int64_t>(to - at, static_cast<std::int64_t>(buf.size())));
+      lost = !history_->read(c.id, at, k, buf.data());
+      ok = !lost && c.ev.write(buf.data(), k);
     }
     if (!ok) {
       // Without its pre-trigger part the capture is not what it says: remove it.
-      if (!degraded_) spdlog::error("recorder: event capture {}: write failed", path);
-      count_error(c.ev.last_errno(), true);
+      if (lost) {
+        // The daemon's history moved past the pre-trigger (this thread fell behind): counted
+        // (stats, the publisher's error counter) and, for a bus trigger, as a failed one.
+        spdlog::error("recorder: event capture {}: pre-trigger samples no longer held", path);
+        ++stats_.history_lost;
+      } else {
+        if (!degraded_) spdlog::error("recorder: event capture {}: write failed", path);
+        count_error(c.ev.last_errno(), true);
+      }
       c.ev.discard();
       return failed();
     }
@@ -449,6 +466,7 @@ void Recorder::consume(const outputs::FusedBlock& b) {
     finish_event(c);
     c.pre_filled = 0;
   }
+  outputs::SampleHistory* own = own_history_.get();
   const double* x = b.samples.data();
   const std::size_t n = b.count;
   std::size_t i = 0;
@@ -456,7 +474,7 @@ void Recorder::consume(const outputs::FusedBlock& b) {
     if (c.ev.is_open()) {
       const auto k = static_cast<std::size_t>(std::min<std::uint64_t>(n - i, c.post_left));
       // The captured samples also feed the ring so back-to-back events keep their pre-trigger.
-      c.push_pre(x + i, k);
+      c.push_pre(own, b.first_index + static_cast<std::int64_t>(i), x + i, k);
       i += k;
       const bool can = may_write();
       if (!can || !c.ev.write(x + i - k, k)) {
@@ -503,7 +521,7 @@ void Recorder::consume(const outputs::FusedBlock& b) {
         }
       }
     }
-    c.push_pre(x + i, t - i);
+    c.push_pre(own, here, x + i, t - i);
     i = t;
     if (t < n) {
       if (c.pending) {
@@ -520,7 +538,7 @@ void Recorder::consume(const outputs::FusedBlock& b) {
                                static_cast<double>(trigger_index - b.first_index) / c.fs_hz * 1e9);
       if (!start_event(c, trigger_index, position, trig_ns, why)) {
         // Could not create the file: keep the ring contiguous and resume at the next block.
-        c.push_pre(x + i, n - i);
+        c.push_pre(own, b.first_index + static_cast<std::int64_t>(i), x + i, n - i);
         break;
       }
     }
@@ -548,6 +566,7 @@ void Recorder::close() {
 
 void RecorderPublisher::run(outputs::PublisherContext& ctx) {
   Recorder r(settings_, ctx.channels, ctx.registry);
+  r.use_history(ctx.history);
   r.announce_captures_on(ctx.events);
   // Capture downloads are written asynchronously and progressed by poll() in this loop, so a
   // slow browser never holds up recording.
@@ -557,6 +576,7 @@ void RecorderPublisher::run(outputs::PublisherContext& ctx) {
   std::optional<outputs::EventBus::Reader> events;
   if (ctx.events != nullptr) events.emplace(*ctx.events);
   std::uint64_t lost_seen = 0;
+  std::uint64_t history_lost_seen = 0;
   while (!ctx.stop.stop_requested()) {
     if (events) {
       outputs::Event e;
@@ -573,6 +593,10 @@ void RecorderPublisher::run(outputs::PublisherContext& ctx) {
       r.consume(*b);
       ++n;
     }
+    if (r.stats().history_lost != history_lost_seen && ctx.errors != nullptr) {
+      ctx.errors->fetch_add(r.stats().history_lost - history_lost_seen, std::memory_order_relaxed);
+    }
+    history_lost_seen = r.stats().history_lost;
     r.tick();
     if (ctx.http != nullptr) {
       for (int k = 0; k < 8; ++k) {
@@ -598,6 +622,15 @@ outputs::PublisherDescriptor recorder_publisher_descriptor() {
   d.summary = "rotating float32 WAV recordings per channel, and event captures on triggers";
   d.settings_markdown = [] { return RecorderSettings::schema().markdown(); };
   d.http_prefixes = capture_prefixes();
+  d.history_samples = [](const config::RawNode& settings, const outputs::ChannelInfo& ci) {
+    RecorderSettings s;
+    config::Diagnostics diag("recorder");
+    if (settings.present() && !RecorderSettings::schema().parse_into(
+                                  settings.node, s, config::Context{diag, settings.path})) {
+      return std::size_t{0};  // invalid settings build no recorder (create() reports why)
+    }
+    return Recorder::history_samples(s, ci);
+  };
   d.create = [](const config::RawNode& settings,
                 const config::Context& c) -> std::unique_ptr<outputs::Publisher> {
     RecorderSettings s;

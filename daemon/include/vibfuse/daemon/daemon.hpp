@@ -90,6 +90,10 @@ class Daemon {
   std::vector<std::unique_ptr<FusedRing>> rings_;           // parallel to publishers_
   std::vector<std::unique_ptr<PublisherHost>> publishers_;  // index = cfg_.outputs.publishers
   std::unique_ptr<Engine> engine_;
+  /// The samples history the engine writes and the publishers read (null: none needed), and the
+  /// per-channel capacity it was made for.
+  std::shared_ptr<outputs::SampleHistory> history_;
+  std::vector<std::size_t> history_cap_;
   std::vector<std::string> kept_;
   std::string reused_;
   std::uint64_t last_heartbeat_ = 0;

@@ -156,6 +156,9 @@ class Engine {
 
   [[nodiscard]] const EngineStatus& status() const { return status_; }
   [[nodiscard]] const std::vector<EngineChannel>& channels() const { return channels_; }
+  /// The shared sample history this thread writes every fused block into (after the rings), or
+  /// null for none. Set before start(); it must outlive the engine (outputs/history.hpp).
+  void set_history(outputs::SampleHistory* h) { history_ = h; }
 
   /// Test hook (watchdog tests): from the next pass on, the fusion thread stops fusing and stops
   /// bumping its heartbeat, as a fusion loop stuck in a bug would, but still honours stop().
@@ -169,6 +172,7 @@ class Engine {
 
   std::vector<EngineChannel> channels_;
   std::vector<FusedRing*> sinks_;
+  outputs::SampleHistory* history_ = nullptr;
   EngineStatus status_;
   std::atomic<bool> stall_{false};  // stall_for_test(): one relaxed load per loop pass
   std::jthread thread_;

@@ -18,6 +18,7 @@
 #include "vibfuse/acquisition/block.hpp"
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/outputs/events.hpp"
+#include "vibfuse/outputs/history.hpp"
 
 namespace prometheus {
 class Registry;
@@ -93,6 +94,10 @@ struct PublisherContext {
   /// whose requests arrive here with their sockets (vibfuse/web/mount.hpp); null when it has none.
   /// The publisher takes them on its own thread and marks the mount open while it runs.
   web::Mount* http = nullptr;
+  /// The daemon's shared history of every channel's fused samples (history.hpp), written by the
+  /// fusion thread ahead of this publisher's ring, at least PublisherDescriptor::history_samples
+  /// long; null when the host keeps none (tests, tools): the publisher then keeps its own.
+  const SampleHistory* history = nullptr;
 };
 
 /// A publisher instance. run() loops until ctx.stop is requested, polling ctx.next (with a short
@@ -120,6 +125,11 @@ struct PublisherDescriptor {
   /// False for a type that uses no fused samples (it reads the registry and the event bus): the
   /// fusion thread then hands it no blocks, and its ctx.next always returns nullptr.
   bool takes_blocks = true;
+  /// Samples of a channel's past this type reads from PublisherContext::history with these
+  /// (valid) settings, e.g. the recorder's pre-trigger; null or 0: it reads none. The daemon
+  /// sizes the shared history to the largest need plus what the publisher's ring may lag.
+  std::function<std::size_t(const config::RawNode& settings, const ChannelInfo& channel)>
+      history_samples;
 };
 
 }  // namespace vibfuse::outputs

@@ -15,6 +15,10 @@
 #include "vibfuse/indicators/settings.hpp"
 #include "vibfuse/indicators/workspace.hpp"
 
+namespace vibfuse::outputs {
+class SampleHistory;
+}
+
 namespace vibfuse::indicators {
 
 /// Fixed positions of the indicators every engine computes (bands and envelope values follow).
@@ -46,6 +50,9 @@ struct EngineCounters {
   std::uint64_t invalid_displacement_windows = 0;
   std::uint64_t resets = 0;
   std::uint64_t speed_not_found = 0;  ///< speed_search: windows without a line near nominal
+  /// Short windows not computed because the shared history no longer held their samples (this
+  /// thread fell behind the fusion thread by more than the history's slack); they publish NaN.
+  std::uint64_t history_lost_windows = 0;
 };
 
 /// How an engine shares and schedules its work. Plain data.
@@ -56,6 +63,11 @@ struct EngineOptions {
   /// many channels fed the same blocks then do not all compute in the same instant (the
   /// monitoring publisher gives channel i of N the phase i/N).
   double hop_phase = 0.0;
+  /// The daemon's shared history (outputs/history.hpp): when set, the short window is read from
+  /// channel `history_channel` of it instead of from a ring of the engine's own, and push() must
+  /// be given each block's first sample index. Must outlive the engine and hold >= one window.
+  const outputs::SampleHistory* history = nullptr;
+  std::uint32_t history_channel = 0;
 };
 
 /// Computes every indicator of one channel. Not thread-safe: one owner thread (and every engine
@@ -73,6 +85,9 @@ class ChannelEngine {
   /// Feeds consecutive samples (m/s^2). Indicators are recomputed whenever a hop completes;
   /// values() then holds the latest ones (NaN until the first window is full).
   PushResult push(std::span<const double> samples);
+  /// The same, for samples whose first has sample index `first_index` (the fused block's): the
+  /// short window is then read from EngineOptions::history by index.
+  PushResult push(std::span<const double> samples, std::int64_t first_index);
   /// Forgets all history (after a gap: a window spanning it would mix unrelated signal).
   void reset();
 

@@ -69,6 +69,8 @@ struct RecorderStats {
   std::uint64_t recoveries = 0;       ///< degraded -> writing again
   std::uint64_t samples_lost = 0;
   std::uint64_t sidecars_written = 0;
+  /// Captures dropped because the shared history no longer held their pre-trigger samples.
+  std::uint64_t history_lost = 0;
 };
 
 /// The recording engine, driven block by block and by events. Not thread-safe: one thread calls
@@ -84,6 +86,17 @@ class Recorder {
   Recorder& operator=(const Recorder&) = delete;
 
   void consume(const outputs::FusedBlock& b);
+  /// Reads the pre-trigger samples from `shared` (the daemon's history, written ahead of the
+  /// blocks given to consume()) instead of keeping its own copy; null keeps its own. Call before
+  /// the first consume().
+  void use_history(const outputs::SampleHistory* shared) {
+    if (shared == nullptr) return;
+    own_history_.reset();
+    history_ = shared;
+  }
+  /// Samples of history the recorder looks back on `channel` (event_pre_s + event_max_delay_s;
+  /// 0 for a channel it does not record).
+  static std::size_t history_samples(const RecorderSettings& s, const outputs::ChannelInfo& ci);
   /// An event from the bus: an alarm rise (filtered by the settings) or a manual trigger asks for
   /// a capture of its channel around its sample index (-1: from the next sample on).
   void on_event(const outputs::Event& e);
@@ -145,6 +158,8 @@ class Recorder {
   std::uint64_t lost_at_degrade_ = 0;
   FileOps* ops_ = nullptr;
   outputs::EventBus* events_ = nullptr;
+  std::unique_ptr<outputs::SampleHistory> own_history_;  // written here; null with a shared one
+  const outputs::SampleHistory* history_ = nullptr;      // own_history_ or the shared one
   std::int64_t realtime_offset_ns_ = 0;
   std::int64_t last_header_update_ns_ = 0;
 };

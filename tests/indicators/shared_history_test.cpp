@@ -1,0 +1,105 @@
+// The engine reading its short window from the daemon's shared history (EngineOptions::history)
+// instead of its own ring: the same indicators, and a window whose samples are gone is counted
+// and published as NaN.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <stdexcept>
+#include <vector>
+
+#include "vibfuse/indicators/engine.hpp"
+#include "vibfuse/outputs/history.hpp"
+
+namespace vibfuse::indicators {
+namespace {
+
+// A 1x line, a second tone and noise: every indicator of the short window has something to read.
+std::vector<double> machine_signal(double fs, double seconds) {
+  std::vector<double> x(static_cast<std::size_t>(std::lround(fs * seconds)));
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.2);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const double t = static_cast<double>(i) / fs;
+    x[i] = 9.80665 + 2.0 * std::sin(2 * std::numbers::pi * 24.7 * t) +
+           0.5 * std::sin(2 * std::numbers::pi * 3130.0 * t) + noise(rng);
+  }
+  return x;
+}
+
+IndicatorSettings with_envelope() {
+  IndicatorSettings s;
+  s.envelope.enabled = true;
+  s.envelope.low_hz = 2000;
+  s.envelope.high_hz = 4000;
+  return s;
+}
+
+// The fusion thread's order: the block goes into the history, then the engine gets it, `lag`
+// blocks later.
+void feed_through_history(ChannelEngine& e, outputs::SampleHistory& h, const std::vector<double>& x,
+                          std::int64_t first, std::size_t lag) {
+  const std::size_t blocks = (x.size() + 511) / 512;
+  for (std::size_t k = 0; k < blocks + lag; ++k) {
+    if (k < blocks) {
+      const std::size_t m = std::min<std::size_t>(512, x.size() - k * 512);
+      h.write(0, first + static_cast<std::int64_t>(k * 512), x.data() + k * 512, m);
+    }
+    if (k >= lag) {
+      const std::size_t j = k - lag;
+      const std::size_t m = std::min<std::size_t>(512, x.size() - j * 512);
+      e.push(std::span<const double>(x.data() + j * 512, m),
+             first + static_cast<std::int64_t>(j * 512));
+    }
+  }
+}
+
+TEST(SharedHistory, TheEngineReadsTheSameIndicatorsFromIt) {
+  const double fs = 25600;
+  const auto x = machine_signal(fs, 3.0);
+  ChannelEngine own(with_envelope(), fs);
+  for (std::size_t i = 0; i < x.size(); i += 512) {
+    own.push(std::span<const double>(x.data() + i, std::min<std::size_t>(512, x.size() - i)));
+  }
+  const std::size_t n =
+      next_fast_fft_size(static_cast<std::size_t>(fs * IndicatorSettings{}.window_s));
+  outputs::SampleHistory h({n + 4 * 512});
+  ChannelEngine shared(with_envelope(), fs, EngineOptions{nullptr, 0.0, &h, 0});
+  feed_through_history(shared, h, x, 1'000'000, 3);
+  EXPECT_EQ(shared.counters().short_windows, own.counters().short_windows);
+  EXPECT_GT(own.counters().short_windows, 0U);
+  EXPECT_EQ(shared.counters().history_lost_windows, 0U);
+  EXPECT_EQ(h.lost_reads(), 0U);
+  const auto a = own.values();
+  const auto b = shared.values();
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    // Both windows are float32 copies of the same samples (the own ring after subtracting the
+    // first sample): they agree to float precision, relative to the signal's 10 m/s^2 scale.
+    EXPECT_NEAR(b[i], a[i], 1e-5 * std::max(1.0, std::abs(a[i]))) << own.names()[i];
+  }
+}
+
+TEST(SharedHistory, AWindowWhoseSamplesAreGoneIsCountedAndNaN) {
+  const double fs = 25600;
+  const auto x = machine_signal(fs, 2.0);
+  const std::size_t n =
+      next_fast_fft_size(static_cast<std::size_t>(fs * IndicatorSettings{}.window_s));
+  outputs::SampleHistory h({n});  // no room for the engine's lag of a block
+  ChannelEngine e(IndicatorSettings{}, fs, EngineOptions{nullptr, 0.0, &h, 0});
+  feed_through_history(e, h, x, 0, 1);
+  EXPECT_GT(e.counters().short_windows, 0U);
+  EXPECT_EQ(e.counters().history_lost_windows, e.counters().short_windows);
+  EXPECT_TRUE(std::isnan(e.values()[kAccRms]));
+  EXPECT_EQ(h.lost_reads(), e.counters().short_windows);
+}
+
+TEST(SharedHistory, AHistoryShorterThanTheWindowIsRefused) {
+  outputs::SampleHistory h({1000});
+  EXPECT_THROW(ChannelEngine(IndicatorSettings{}, 25600, EngineOptions{nullptr, 0.0, &h, 0}),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace vibfuse::indicators
