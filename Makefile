@@ -20,6 +20,13 @@ export VIBFUSE_ARM64_SYSROOT = $(ARM64_SYSROOT)
 CMAKE_FLAGS += -DCMAKE_TOOLCHAIN_FILE=$(CURDIR)/cmake/toolchain-aarch64.cmake \
   -DVIBFUSE_ARM64_SYSROOT=$(ARM64_SYSROOT) -DVIBFUSE_BUILD_BENCH=OFF \
   '-DCMAKE_CXX_FLAGS_RELEASE=-O2 -DNDEBUG' '-DCMAKE_C_FLAGS_RELEASE=-O2 -DNDEBUG'
+# ccache (tools/arm64-sysroot.sh installs it) for the cross compiler: a CI machine that keeps
+# its cache rebuilds only what changed. CCACHE_BASEDIR keys it on paths relative to the clone,
+# so a fresh clone elsewhere hits too (no -g here, so the build directory is not hashed).
+ifneq ($(shell command -v ccache 2>/dev/null),)
+CMAKE_FLAGS += -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache
+export CCACHE_BASEDIR ?= $(CURDIR)
+endif
 DEPS_BUILD = arm64
 DEPS_TEST = test arm64
 # Beyond the fusion tests' watchdog under qemu-user (docs/arm64.md).

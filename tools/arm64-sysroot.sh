@@ -7,13 +7,14 @@
 # packages cannot be co-installed on the build machine.
 # Usage: tools/arm64-sysroot.sh DIR      (run as root; about 4 minutes from nothing; a second
 #        run finds DIR complete and returns at once)
-# Also installs the cross toolchain and qemu-user-static and registers qemu-aarch64 with
-# binfmt_misc, so arm64 programs (tests, the chroot's dpkg) run transparently here.
+# Also installs the cross toolchain, ccache (the cross build uses it, Makefile) and
+# qemu-user-static and registers qemu-aarch64 with binfmt_misc, so arm64 programs (tests, the
+# chroot's dpkg) run transparently here.
 set -euo pipefail
 dir=${1:?usage: arm64-sysroot.sh DIR}
 export DEBIAN_FRONTEND=noninteractive
 
-host_pkgs=(mmdebstrap g++-aarch64-linux-gnu qemu-user-static binfmt-support)
+host_pkgs=(mmdebstrap g++-aarch64-linux-gnu qemu-user-static binfmt-support ccache)
 missing=()
 for p in "${host_pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
@@ -48,10 +49,34 @@ rm -rf "$dir"
 
 # The same suites as a Debian 12 build machine (point release and security updates), so the
 # arm64 libraries have the versions the amd64 ones have.
+suites=(
+  "deb http://deb.debian.org/debian bookworm main"
+  "deb http://deb.debian.org/debian bookworm-updates main"
+  "deb http://deb.debian.org/debian-security bookworm-security main"
+)
+# A finished root is also kept as a tarball in VIBFUSE_CACHE_DIR (default /var/cache/vibfuse;
+# empty: no cache), keyed on what decides its contents: the package list, the suites and the
+# month (so the security updates it carries are at most a month old). A machine that kept it
+# unpacks the root in seconds instead of running mmdebstrap (about 4 minutes, bench/RESULTS.md).
+cache_dir=${VIBFUSE_CACHE_DIR-/var/cache/vibfuse}
+key=$(printf '%s\n' "${pkgs[@]}" "${suites[@]}" "$(date -u +%Y-%m)" | sha256sum | cut -c1-16)
+tarball=${cache_dir:+$cache_dir/arm64-sysroot-$key.tar}
+if [ -n "$tarball" ] && [ -f "$tarball" ]; then
+  mkdir -p "$dir"
+  tar -C "$dir" --numeric-owner -xpf "$tarball"
+  echo "${pkgs[*]}" >"$stamp"
+  echo "arm64-sysroot: ready at $dir (from $tarball)"
+  exit 0
+fi
+
 include=$(IFS=,; echo "${pkgs[*]}")
 mmdebstrap --architectures=arm64 --variant=minbase --include="$include" bookworm "$dir" \
-  "deb http://deb.debian.org/debian bookworm main" \
-  "deb http://deb.debian.org/debian bookworm-updates main" \
-  "deb http://deb.debian.org/debian-security bookworm-security main"
+  "${suites[@]}"
+if [ -n "$tarball" ]; then
+  # Written aside and renamed: an interrupted copy is never taken for a root. Older keys go.
+  mkdir -p "$cache_dir"
+  rm -f "$cache_dir"/arm64-sysroot-*.tar
+  tar -C "$dir" --numeric-owner -cpf "$tarball.part" . && mv "$tarball.part" "$tarball"
+fi
 echo "${pkgs[*]}" >"$stamp"
 echo "arm64-sysroot: ready at $dir"
