@@ -3,9 +3,11 @@
 # the unit and component test binaries; no bench, fuzz or CAN VM), the arm64 .deb, the unit and
 # component tests under qemu-user, and the package installed into the arm64 root where
 # `vibfused --check-config` runs on the shipped configuration. Each stage is bounded and timed.
-# Budget: 12 minutes on the 2-core CI machine from nothing cached; not met yet: about 16 minutes
+# Budget: 12 minutes on the 2-core CI machine. From nothing cached not met: about 16 minutes
 # estimated for a quiet machine, most of it the compile (bench/RESULTS.md, "arm64 cross build").
-# The stage bounds are against hangs, with room above the estimates for a loaded machine.
+# A machine that keeps VIBFUSE_CACHE_DIR (the arm64 root's tarball, tools/arm64-sysroot.sh) and
+# the ccache directory (the cross objects, Makefile) skips mmdebstrap and recompiles only what
+# changed. The stage bounds are against hangs, with room above the estimates for a loaded machine.
 # Usage: tools/ci-arm64.sh      (as root; BUILD_DIR, VIBFUSE_ARM64_SYSROOT, JOBS override)
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -37,11 +37,11 @@ IndicatorSettings with_envelope() {
 }
 
 // The fusion thread's order: the block goes into the history, then the engine gets it, `lag`
-// blocks later.
+// blocks later; `drain`: the engine also gets the last `lag` blocks after the history's last.
 void feed_through_history(ChannelEngine& e, outputs::SampleHistory& h, const std::vector<double>& x,
-                          std::int64_t first, std::size_t lag) {
+                          std::int64_t first, std::size_t lag, bool drain) {
   const std::size_t blocks = (x.size() + 511) / 512;
-  for (std::size_t k = 0; k < blocks + lag; ++k) {
+  for (std::size_t k = 0; k < blocks + (drain ? lag : 0); ++k) {
     if (k < blocks) {
       const std::size_t m = std::min<std::size_t>(512, x.size() - k * 512);
       h.write(0, first + static_cast<std::int64_t>(k * 512), x.data() + k * 512, m);
@@ -66,7 +66,7 @@ TEST(SharedHistory, TheEngineReadsTheSameIndicatorsFromIt) {
       next_fast_fft_size(static_cast<std::size_t>(fs * IndicatorSettings{}.window_s));
   outputs::SampleHistory h({n + 4 * 512});
   ChannelEngine shared(with_envelope(), fs, EngineOptions{nullptr, 0.0, &h, 0});
-  feed_through_history(shared, h, x, 1'000'000, 3);
+  feed_through_history(shared, h, x, 1'000'000, 3, true);
   EXPECT_EQ(shared.counters().short_windows, own.counters().short_windows);
   EXPECT_GT(own.counters().short_windows, 0U);
   EXPECT_EQ(shared.counters().history_lost_windows, 0U);
@@ -74,10 +74,15 @@ TEST(SharedHistory, TheEngineReadsTheSameIndicatorsFromIt) {
   const auto a = own.values();
   const auto b = shared.values();
   ASSERT_EQ(a.size(), b.size());
+  ASSERT_TRUE(std::isfinite(a[kAccRms]));
   for (std::size_t i = 0; i < a.size(); ++i) {
     // Both windows are float32 copies of the same samples (the own ring after subtracting the
     // first sample): they agree to float precision, relative to the signal's 10 m/s^2 scale.
-    EXPECT_NEAR(b[i], a[i], 1e-5 * std::max(1.0, std::abs(a[i]))) << own.names()[i];
+    if (std::isnan(a[i])) {
+      EXPECT_TRUE(std::isnan(b[i])) << own.names()[i];  // e.g. displacement: no window yet
+    } else {
+      EXPECT_NEAR(b[i], a[i], 1e-5 * std::max(1.0, std::abs(a[i]))) << own.names()[i];
+    }
   }
 }
 
@@ -88,7 +93,7 @@ TEST(SharedHistory, AWindowWhoseSamplesAreGoneIsCountedAndNaN) {
       next_fast_fft_size(static_cast<std::size_t>(fs * IndicatorSettings{}.window_s));
   outputs::SampleHistory h({n});  // no room for the engine's lag of a block
   ChannelEngine e(IndicatorSettings{}, fs, EngineOptions{nullptr, 0.0, &h, 0});
-  feed_through_history(e, h, x, 0, 1);
+  feed_through_history(e, h, x, 0, 1, false);
   EXPECT_GT(e.counters().short_windows, 0U);
   EXPECT_EQ(e.counters().history_lost_windows, e.counters().short_windows);
   EXPECT_TRUE(std::isnan(e.values()[kAccRms]));
