@@ -152,7 +152,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
   // The shared history the publishers read (shared_history.hpp); one of a new size restarts them.
   const auto history_cap = shared_history_capacity(next.outputs.publishers, registries_, infos);
   const bool history_kept = table_kept && history_cap == history_cap_;
-  std::shared_ptr<outputs::SampleHistory> history =
+  std::shared_ptr<outputs::SampleHistory> shared_history =
       history_kept ? history_ : make_shared_history(history_cap);
 
   // --- Publishers first: a changed one must come up before anything else is touched. ---------
@@ -196,7 +196,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
       pub_mounts[i] = std::make_shared<web::Mount>(desc->http_prefixes);
     }
     pubs[i] = std::make_unique<PublisherHost>(pc, *desc, infos, *rings[i], registry_.get(),
-                                              pub_mounts[i].get(), history.get());
+                                              pub_mounts[i].get(), shared_history.get());
     pubs[i]->start();
     started.push_back(i);
   }
@@ -405,7 +405,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
   cfg_ = std::move(next);
   http_.set_site({infos_, mounts_});
   engine_ = std::make_unique<Engine>(std::move(channels), std::move(sinks));
-  history_ = std::move(history);
+  history_ = std::move(shared_history);
   history_cap_ = history_cap;
   engine_->set_history(history_.get());
   bridge_->new_engine();
