@@ -332,6 +332,8 @@ int run(const std::vector<std::string>& args) {
   d.housekeeping();  // publisher counters into the registry
   const auto pub_blocks = per_publisher(d.registry(), "vibfuse_publisher_blocks_total");
   const auto pub_drops = per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
+  // Recoverable errors, e.g. a shared-history read that came too late (docs/threads.md).
+  const auto pub_errors = per_publisher(d.registry(), "vibfuse_publisher_errors_total");
   d.stop();
   // Queue drops show up as index gaps; publisher ring drops in the daemon's counters.
   rusage ru{};
@@ -407,8 +409,9 @@ int run(const std::vector<std::string>& args) {
   for (const auto& [name, blocks] : pub_blocks) {
     const double dropped = pub_drops.count(name) ? pub_drops.at(name) : 0.0;
     ring_drops += dropped;
-    std::printf("  publisher %-10s %.0f blocks handed over, %.0f dropped (ring full)\n",
-                name.c_str(), blocks, dropped);
+    std::printf(
+        "  publisher %-10s %.0f blocks handed over, %.0f dropped (ring full), %.0f errors\n",
+        name.c_str(), blocks, dropped, pub_errors.count(name) ? pub_errors.at(name) : 0.0);
   }
   std::printf("  delay p50 / p99 / max %.3f / %.3f / %.3f ms (last sample of a block -> fused)\n",
               pct(0.5) * 1e3, pct(0.99) * 1e3, del.empty() ? 0.0 : del.back() * 1e3);

@@ -318,8 +318,7 @@ TEST_F(RecorderTest, EventCaptureReadsThePreTriggerFromASharedHistory) {
   s.continuous = false;
   outputs::SampleHistory shared({Recorder::history_samples(s, chans_[0]) + 400});
   {
-    Recorder r(s, chans_, nullptr);
-    r.use_history(&shared);
+    Recorder r(s, chans_, nullptr, nullptr, &shared);
     for (int k = 0; k < 30; ++k) {
       const auto b = block(0, k * 100, 100, spike_at_1234);
       shared.write(0, b.first_index, b.samples.data(), b.count);
@@ -347,8 +346,7 @@ TEST_F(RecorderTest, APreTriggerOverwrittenInTheSharedHistoryIsCountedNotWritten
   s.continuous = false;
   outputs::SampleHistory shared({Recorder::history_samples(s, chans_[0])});
   {
-    Recorder r(s, chans_, nullptr);
-    r.use_history(&shared);
+    Recorder r(s, chans_, nullptr, nullptr, &shared);
     for (int k = 0; k < 30; ++k) {
       const auto b = block(0, k * 100, 100, spike_at_1234);
       shared.write(0, b.first_index, b.samples.data(), b.count);

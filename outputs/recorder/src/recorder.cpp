@@ -140,8 +140,9 @@ std::size_t Recorder::history_samples(const RecorderSettings& s, const outputs::
 }
 
 Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channels,
-                   prometheus::Registry* registry, FileOps* ops)
-    : s_(std::move(s)), info_(std::move(channels)), ops_(ops) {
+                   prometheus::Registry* registry, FileOps* ops,
+                   const outputs::SampleHistory* shared)
+    : s_(std::move(s)), info_(std::move(channels)), ops_(ops), history_(shared) {
   if (registry == nullptr) {
     own_registry_ = std::make_shared<prometheus::Registry>();
     registry = own_registry_.get();
@@ -175,8 +176,10 @@ Recorder::Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channel
     }
     ch_.push_back(std::move(c));
   }
-  own_history_ = std::make_unique<outputs::SampleHistory>(own_cap);
-  history_ = own_history_.get();
+  if (history_ == nullptr) {
+    own_history_ = std::make_unique<outputs::SampleHistory>(own_cap);
+    history_ = own_history_.get();
+  }
   // Retention acts on closed files; the open ones (one per channel) must fit beside them.
   std::uint64_t open_max = 0;
   for (const auto& c : ch_) {
@@ -565,8 +568,7 @@ void Recorder::close() {
 }
 
 void RecorderPublisher::run(outputs::PublisherContext& ctx) {
-  Recorder r(settings_, ctx.channels, ctx.registry);
-  r.use_history(ctx.history);
+  Recorder r(settings_, ctx.channels, ctx.registry, nullptr, ctx.history);
   r.announce_captures_on(ctx.events);
   // Capture downloads are written asynchronously and progressed by poll() in this loop, so a
   // slow browser never holds up recording.

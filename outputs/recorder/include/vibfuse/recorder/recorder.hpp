@@ -78,22 +78,17 @@ struct RecorderStats {
 class Recorder {
  public:
   /// Creates the directories, repairs WAV files left by a crash and loads them for retention.
-  /// `ops` (tests: a small disk) replaces the system calls of the WAV writers.
+  /// `ops` (tests: a small disk) replaces the system calls of the WAV writers. `shared`: the
+  /// daemon's sample history (written ahead of the blocks given to consume()), which the
+  /// pre-trigger samples are then read from; null: the recorder keeps its own.
   Recorder(RecorderSettings s, std::vector<outputs::ChannelInfo> channels,
-           prometheus::Registry* registry, FileOps* ops = nullptr);
+           prometheus::Registry* registry, FileOps* ops = nullptr,
+           const outputs::SampleHistory* shared = nullptr);
   ~Recorder();
   Recorder(const Recorder&) = delete;
   Recorder& operator=(const Recorder&) = delete;
 
   void consume(const outputs::FusedBlock& b);
-  /// Reads the pre-trigger samples from `shared` (the daemon's history, written ahead of the
-  /// blocks given to consume()) instead of keeping its own copy; null keeps its own. Call before
-  /// the first consume().
-  void use_history(const outputs::SampleHistory* shared) {
-    if (shared == nullptr) return;
-    own_history_.reset();
-    history_ = shared;
-  }
   /// Samples of history the recorder looks back on `channel` (event_pre_s + event_max_delay_s;
   /// 0 for a channel it does not record).
   static std::size_t history_samples(const RecorderSettings& s, const outputs::ChannelInfo& ci);
