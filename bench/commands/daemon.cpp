@@ -19,6 +19,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -222,9 +223,14 @@ int run(const std::vector<std::string>& args) {
       ->check(CLI::NonNegativeNumber);
   if (const int rc = vibfuse::bench::parse_args(app, args); rc >= 0) return rc;
   if (publisher_queue == 0) {
+    // Seconds of wall time: a replay at speed x fills the ring x times faster. At `max` the
+    // speed is unknown beforehand (the probe wakes every 5 ms): at least 1024 blocks then.
+    const bool max_speed = speed == "max";
+    const double factor = max_speed || speed == "realtime" ? 1.0 : std::atof(speed.c_str());
     publisher_queue =
-        std::max(16, static_cast<int>(std::ceil(channels * rate / acquisition::kBlockCapacity *
-                                                publisher_queue_s)));
+        std::max(max_speed ? 1024 : 16,
+                 static_cast<int>(std::ceil(channels * rate / acquisition::kBlockCapacity *
+                                            publisher_queue_s * std::max(factor, 1.0))));
   }
   const bool monitoring = publishers == "full" || publishers == "monitoring";
   const bool stream = publishers == "full" || publishers == "stream";
