@@ -90,19 +90,26 @@ bool Engine::run_once() {
   for (auto& ch : channels_) {
     if (ch.tacho) ch.tacho->poll();  // pulses first: the block fused below can carry them
     if (ch.process) ch.process->poll(mono_now_ns());
-    // Low-rate first: an update that arrived before its partner's block then lands at its exact
-    // position inside that block.
-    while (acquisition::SampleBlock* b = ch.low->pop()) {
-      const std::uint32_t n = std::min(b->count, acquisition::kBlockCapacity);
-      ch.state->input.push_low(b->first_index, std::span<const double>(b->samples.data(), n),
-                               (b->flags & acquisition::kBlockRestart) != 0U, ch.state->channel);
-      ch.low->recycle(b);
-      worked = true;
-    }
+    // Low-rate first, and again before every high block: an update that arrived before its
+    // partner's block then lands at its exact position inside that block. Once per pass was not
+    // enough: a source running ahead (a replay at maximum speed, a backlog after a pause) keeps
+    // publishing high blocks while this loop fuses them, and their partners, published just
+    // after each, waited for the next pass: the channel fell falsely degraded.
+    const auto drain_low = [&] {
+      while (acquisition::SampleBlock* b = ch.low->pop()) {
+        const std::uint32_t n = std::min(b->count, acquisition::kBlockCapacity);
+        ch.state->input.push_low(b->first_index, std::span<const double>(b->samples.data(), n),
+                                 (b->flags & acquisition::kBlockRestart) != 0U, ch.state->channel);
+        ch.low->recycle(b);
+        worked = true;
+      }
+    };
+    drain_low();
     while (acquisition::SampleBlock* b = ch.high->pop()) {
       fuse_high(ch, *b);
       ch.high->recycle(b);
       worked = true;
+      drain_low();
     }
   }
   return worked;

@@ -3,6 +3,7 @@
 // so the expected fused output is known exactly: the sine.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <numbers>
@@ -41,12 +42,12 @@ struct Rig {
   FusedRing ring{4096};
   std::unique_ptr<Engine> engine;
   std::int64_t k2 = 0;
-  Rig() {
+  explicit Rig(std::int64_t degraded_after_high_samples = 5 * kR) {
     EngineChannel ch;
     ch.info.id = 0;
     ch.info.name = "c";
     ch.info.fs_hz = kFs2;
-    ch.state = std::make_unique<ChannelState>(params(), 4096, 5 * kR);
+    ch.state = std::make_unique<ChannelState>(params(), 4096, degraded_after_high_samples);
     ch.high = &hi;
     ch.low = &lo;
     ch.window_samples = 1000;
@@ -54,8 +55,13 @@ struct Rig {
     v.push_back(std::move(ch));
     engine = std::make_unique<Engine>(std::move(v), std::vector<FusedRing*>{&ring});
   }
-  /// One 0.1 s step: a high block and (optionally) the low block of the same interval.
-  void step(bool with_low) {
+  /// One 0.1 s step: a high block and (optionally) the low block of the same interval, fused
+  /// at once unless `run` is false (a producer thread of its own then publishes them).
+  void step(bool with_low, bool run = true) {
+    // A source at maximum speed waits while a queue is over half full, as the simulated one.
+    while (!run && (hi.fill() * 2 >= hi.capacity() || lo.fill() * 2 >= lo.capacity())) {
+      std::this_thread::yield();
+    }
     auto* b = hi.acquire();
     ASSERT_NE(b, nullptr);
     b->first_index = k2;
@@ -65,6 +71,8 @@ struct Rig {
       b->samples[i] =
           signal(static_cast<double>(k2 + static_cast<std::int64_t>(i)) / kFs2) + kDrift;
     }
+    // A source publishes the high block first, the low one after (the simulated source's order).
+    hi.publish(b);
     if (with_low) {
       auto* l = lo.acquire();
       ASSERT_NE(l, nullptr);
@@ -76,9 +84,8 @@ struct Rig {
       }
       lo.publish(l);
     }
-    hi.publish(b);
     k2 += kBlock;
-    engine->run_once();
+    if (run) engine->run_once();
   }
   /// Drains the ring; returns the largest |fused - signal| and whether any block was degraded.
   std::pair<double, bool> drain(std::size_t* samples = nullptr) {
@@ -126,6 +133,33 @@ TEST(Engine, FusesDegradesKeepsTheLastDriftModelAndRecovers) {
   EXPECT_EQ(st.fused.load(), static_cast<std::uint64_t>(r.k2));
   EXPECT_EQ(st.high_in.load(), static_cast<std::uint64_t>(r.k2));
   EXPECT_EQ(r.engine->status().blocks.load(), static_cast<std::uint64_t>(r.k2) / kBlock);
+}
+
+// A source running ahead (a replay at maximum speed, or a backlog after a pause of the fusion
+// thread) keeps publishing high blocks while a pass fuses them: their quartz partners, published
+// just after each, must be paired as they come, not after every high block queued meanwhile,
+// else the channel goes falsely degraded (seen as `low_rate_lost` alarms at --speed max).
+TEST(Engine, ASourceRunningAheadDoesNotMakeTheChannelFalselyDegraded) {
+  Rig r(3 * static_cast<std::int64_t>(kBlock));  // degraded 3 blocks after the last pair
+  constexpr int kSteps = 4000;
+  std::atomic<bool> done{false};
+  std::thread producer([&] {
+    for (int i = 0; i < kSteps; ++i) r.step(true, false);
+    done.store(true);
+  });
+  std::size_t n = 0;
+  bool degraded = false;
+  const auto limit = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while ((!done.load() || n < static_cast<std::size_t>(kSteps) * kBlock) &&
+         std::chrono::steady_clock::now() < limit) {
+    if (!r.engine->run_once()) std::this_thread::yield();
+    degraded = r.drain(&n).second || degraded;
+  }
+  producer.join();
+  const ChannelStatus& st = *r.engine->channels()[0].status;
+  EXPECT_EQ(n, static_cast<std::size_t>(kSteps) * kBlock);
+  EXPECT_FALSE(degraded);
+  EXPECT_EQ(st.degraded_events.load(), 0U);
 }
 
 TEST(Engine, AFullPublisherRingDropsAndCountsWithoutBlocking) {
