@@ -24,7 +24,7 @@ import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import vibfused_test as vt  # noqa: E402
+import vibfused_test as vt  # noqa: E402  (Daemon, free_port, wait_for, metric)
 
 RELOADS = 20
 
@@ -74,30 +74,22 @@ class ReloadTapTest(unittest.TestCase):
         self.tmp = tempfile.mkdtemp(prefix="vibfuse-reload-")
         self.rec_dir = os.path.join(self.tmp, "rec")
         self.port = vt.free_port()
-        self.cfg = os.path.join(self.tmp, "reload.yaml")
-        self.write(2)
-        self.log_path = os.path.join(self.tmp, "reload.log")
-        self.log = open(self.log_path, "w")
-        self.proc = subprocess.Popen([VIBFUSED, "--config", self.cfg], stdout=self.log,
-                                     stderr=subprocess.STDOUT)
+        self.d = vt.Daemon(self.tmp, raw=self.config(2))
+        self.d.port = self.port
         self.tap = None
 
     def tearDown(self):
-        for p in (self.tap, self.proc):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.wait(5)
-        self.log.close()
+        if self.tap is not None and self.tap.poll() is None:
+            self.tap.kill()
+            self.tap.wait(5)
+        self.d.close()
         shutil.rmtree(self.tmp, ignore_errors=True)
 
-    def write(self, alpha_q):
-        with open(self.cfg, "w") as f:
-            f.write(CONFIG.format(alpha_q=alpha_q, rec_dir=self.rec_dir, port=self.port))
+    def config(self, alpha_q):
+        return CONFIG.format(alpha_q=alpha_q, rec_dir=self.rec_dir, port=self.port)
 
     def logs(self):
-        self.log.flush()
-        with open(self.log_path) as f:
-            return f.read()
+        return self.d.logs()
 
     def test_twenty_reloads_keep_the_tap_and_the_recordings_continuous(self):
         m = vt.wait_for(lambda: re.search(r"stream: listening on [^:]+:(\d+)", self.logs()), 15)
@@ -112,9 +104,9 @@ class ReloadTapTest(unittest.TestCase):
         for k in range(RELOADS):
             if k % 2 == 1:  # odd reloads rebuild alpha's filter, even ones change nothing
                 order_q = 5 - order_q
-            self.write(order_q)
+            self.d.write(raw=self.config(order_q))
             before = self.logs().count("reloaded:")
-            self.proc.send_signal(signal.SIGHUP)
+            self.d.proc.send_signal(signal.SIGHUP)
             self.assertTrue(vt.wait_for(lambda: self.logs().count("reloaded:") > before, 10),
                             self.logs())
             time.sleep(0.15)
@@ -126,11 +118,11 @@ class ReloadTapTest(unittest.TestCase):
         self.tap.send_signal(signal.SIGINT)
         self.tap.wait(10)
         tap_err.close()
-        metrics = vt.http_get("http://127.0.0.1:%d/metrics" % self.port)
+        metrics = self.d.metrics()
         self.assertEqual(vt.metric(metrics, "vibfuse_config_reloads_total", {"result": "ok"}),
                          float(RELOADS), self.logs())
-        self.proc.send_signal(signal.SIGTERM)
-        self.assertEqual(self.proc.wait(15), 0, self.logs())
+        self.d.proc.send_signal(signal.SIGTERM)
+        self.assertEqual(self.d.proc.wait(15), 0, self.logs())
         self.assertEqual(self.logs().count("stream: client"), 1,
                          "one connection, never a reconnect:\n" + self.logs())
 
@@ -159,5 +151,5 @@ class ReloadTapTest(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    VIBFUSED, TAP = sys.argv[1], sys.argv[2]
+    vt.VIBFUSED, TAP = os.path.abspath(sys.argv[1]), sys.argv[2]
     unittest.main(argv=[sys.argv[0]] + sys.argv[3:], verbosity=2)
