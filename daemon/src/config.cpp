@@ -3,6 +3,8 @@
 // naming existing streams at an integer rate ratio, labels, tachos, process-value streams, and
 // every plugin's own settings. The section schemas and the fusion-parameter mapping are in
 // config_model.cpp.
+// Over 400 lines: one CrossChecks method per section; splitting the class would scatter the
+// one pass that reports every error.
 #include "vibfuse/daemon/config.hpp"
 
 #include <algorithm>

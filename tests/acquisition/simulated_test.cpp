@@ -1,5 +1,6 @@
 // The `simulated` source plugin: settings validation, determinism against the scenario generator
 // called directly, pacing behaviour, CSV replay with malformed rows, precomputed looping.
+// Over 400 lines: one test per plugin behaviour, all on the same plugin-host harness.
 #include <gtest/gtest.h>
 
 #include <cmath>

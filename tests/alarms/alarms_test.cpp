@@ -1,5 +1,6 @@
 // Alarm state machine, suppression and running condition, driven by synthetic indicator
 // sequences whose expected outcome follows from the rules' definitions.
+// Over 400 lines: one test per rule of the state machine, on the same synthetic sequences.
 #include <gtest/gtest.h>
 
 #include <cmath>

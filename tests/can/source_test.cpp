@@ -2,6 +2,8 @@
 // recording sink and through the `candump` plugin's StreamWriters, settings validation, kernel
 // frame conversion against hand-filled structs, error classification, and the socketcan loop's
 // behaviour when the socket cannot be opened (no AF_CAN here, or no such interface).
+// Over 400 lines: the replay, conversion and error-classification tests share the hand-written
+// candump fixtures and recording sink.
 #include <gtest/gtest.h>
 #include <linux/can.h>
 #include <linux/can/error.h>

@@ -19,6 +19,8 @@
 // Usage: can_vm_test [--create] [--bench-frames N] [interface]
 //   --create makes the vcan interface via netlink; --bench-frames sets N (default 20000, 0 skips
 //   the throughput phase).
+// Over 400 lines: it is the whole payload of the VM (one static binary): functional checks and
+// the throughput phase.
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <linux/can/raw.h>

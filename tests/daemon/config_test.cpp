@@ -1,6 +1,7 @@
 // Daemon configuration: good files load; every kind of bad file is rejected with the line,
 // column and key path of the offending text. Expected positions are computed from the test's own
 // YAML text (where the offending token is), not taken from the implementation.
+// Over 400 lines: one test per kind of bad file; they share the position helpers.
 #include <gtest/gtest.h>
 
 #include <filesystem>

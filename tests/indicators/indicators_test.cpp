@@ -1,5 +1,6 @@
 // Indicator accuracy against analytic signals. Every expected value is derived here from the
 // signal's closed form, never copied from the implementation's output.
+// Over 400 lines: one test per indicator against its closed form, on the same signal helpers.
 #include <gtest/gtest.h>
 
 #include <cmath>

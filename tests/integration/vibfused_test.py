@@ -4,6 +4,9 @@ values that move, promtool's lint, a real Prometheus server scraping it, SIGHUP 
 invalid), SIGTERM exit 0 within 2 s, the systemd notify protocol on a real AF_UNIX datagram
 socket (and WATCHDOG=1 stopping while the fusion thread is stalled), and --check-config. Every wait is bounded; every child is killed on the way out.
 
+Over 400 lines: the tests share one Daemon helper (process, log, metrics) and its bounded waits;
+other integration scripts import it.
+
 Usage: vibfused_test.py VIBFUSED [unittest args]   (ctest runs one test per invocation)
 """
 import os

@@ -4,6 +4,8 @@
 // module), never from the plugin. Every child process dies with this test process
 // (PR_SET_PDEATHSIG) and is killed and reaped by its owner's destructor; a SIGALRM watchdog bounds
 // the whole binary.
+// Over 400 lines: one fixture per peer (TCP server, RTU over a pty pair, a silent listener) and
+// the tests that share them; a split would start the peers twice.
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>

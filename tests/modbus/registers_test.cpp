@@ -1,6 +1,8 @@
 // The pure parts of the Modbus plugin: register decoding against encodings made by Python's
 // struct module (register_vectors.inc, see gen_register_vectors.py) and hand-derived IEEE-754
 // patterns, the block sample-counter bookkeeping, read splitting and the settings schema.
+// Over 400 lines: one test per register encoding and per read-splitting rule, all table-driven
+// from the same vectors.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -1,5 +1,7 @@
 // Recorder tests. Every WAV file is read back with sox/soxi (an independent reader that handles
 // IEEE-float format 3), never with our own parser.
+// Over 400 lines: one test per recorder behaviour (file layout, sidecars, retention, rotation),
+// all on the same publisher harness and WAV reader.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <signal.h>

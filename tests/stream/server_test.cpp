@@ -1,6 +1,8 @@
 // Stream server behaviour over real loopback sockets: several clients with one that never reads,
 // the connection limit, the HTTP waveform/spectrum API (checked with curl, an independent client)
 // and vibfuse-tap's CSV and WAV output (WAV read back with sox, an independent reader).
+// Over 400 lines: the socket, HTTP and vibfuse-tap tests share one server harness (harness.hpp)
+// and its child-process helpers.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 

@@ -1,3 +1,7 @@
+// The SocketCAN side of the CAN plugin: error-frame classification and bus-state tracking, kernel
+// frame conversion, opening a CAN_RAW socket (filters, FD, error frames, timestamps) and the
+// reader's receive loop. Over 400 lines: the loop's reads with their ancillary data (timestamps,
+// drop counts), reconnects and bus-off reopening share one socket's state and read best together.
 #include "vibfuse/can/socket.hpp"
 
 #include <linux/can.h>

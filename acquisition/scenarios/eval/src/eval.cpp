@@ -1,4 +1,6 @@
 // Method runs and figures (docs/figures.md).
+// Over 400 lines: every figure of docs/figures.md (RMSE, lag, Welch PSD, bounds, sine fits,
+// response points) is computed here, so the bench and the paper tests share one definition of each.
 
 #include "vibfuse/scenarios/eval.hpp"
 
