@@ -23,6 +23,22 @@ if(VIBFUSE_SANITIZE)
   add_link_options(-fsanitize=${VIBFUSE_SANITIZE})
 endif()
 
+# Instrumented builds (CI's ASan + UBSan suite, fuzzing, TSan) keep -O2 but only line tables for
+# their reports' stack traces: full -g made the sanitized compile ~1.7x slower (stage2.cpp with
+# clang: 137 s at -O2 -g -O3, 81 s at -O2 -gline-tables-only), time CI pays on every run. The
+# hot loops' -O3 (VIBFUSE_HOT_OPT) is for speed, which instrumented code does not measure.
+set(VIBFUSE_HOT_OPT $<$<NOT:$<CONFIG:Debug>>:-O3>)
+if(VIBFUSE_FUZZ OR VIBFUSE_SANITIZE)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -gline-tables-only -DNDEBUG")
+    set(CMAKE_C_FLAGS_RELWITHDEBINFO "-O2 -gline-tables-only -DNDEBUG")
+  else()
+    set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
+    set(CMAKE_C_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
+  endif()
+  set(VIBFUSE_HOT_OPT "")
+endif()
+
 # Boost 1.74 Asio's awaitable.hpp uses std::exchange without including <utility>; GCC 12 in C++20
 # mode then fails. Every Asio user includes vibfuse/asio.hpp instead of <boost/asio.hpp>.
 

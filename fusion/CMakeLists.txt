@@ -4,4 +4,4 @@ vibfuse_add_library(fusion
   PUBLIC_DEPS Eigen3::Eigen)
 # The per-sample loops are the hot path of the daemon; -O2 (RelWithDebInfo) leaves the drift
 # correction loop scalar, -O3 vectorises it.
-target_compile_options(vibfuse_fusion PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)
+target_compile_options(vibfuse_fusion PRIVATE ${VIBFUSE_HOT_OPT})

@@ -8,6 +8,12 @@ set(VIBFUSE_TEST_TIMEOUT_S 180 CACHE STRING "ctest TIMEOUT of each GoogleTest te
 function(vibfuse_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
+  # One translation unit per test binary: GoogleTest's, Asio's and Eigen's headers are parsed
+  # once per binary instead of once per source, which every CI build (native, ASan, arm64) pays.
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+  # GCC flags a TEST_F fixture in an anonymous namespace once its file is included by the unity
+  # source; each binary is still one translation unit, so the internal linkage is what is meant.
+  target_compile_options(${name} PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-subobject-linkage>)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock
                         vibfuse::warnings)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60

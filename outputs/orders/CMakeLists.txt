@@ -7,7 +7,7 @@ vibfuse_add_library(orders
   PRIVATE_DEPS Eigen3::Eigen)
 # PulseCounter (the DAQ pulse-counter format) is a header of the acquisition layer.
 target_include_directories(vibfuse_orders PUBLIC ${PROJECT_SOURCE_DIR}/acquisition/include)
-target_compile_options(vibfuse_orders PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)
+target_compile_options(vibfuse_orders PRIVATE ${VIBFUSE_HOT_OPT})
 vibfuse_add_library(orders_publisher
   SOURCES src/publisher.cpp
   PUBLIC_DEPS vibfuse::orders vibfuse::outputs Threads::Threads

@@ -42,7 +42,7 @@ Layout counter_layout(unsigned bits) {
   return l;
 }
 
-struct Out {
+struct PulseOut {
   std::array<double, kMaxSamplesPerFrame> v{};
 };
 
@@ -50,7 +50,7 @@ struct Out {
 
 TEST(CanPulseCounter, RepeatsWrapsSkipsAndReverseSteps) {
   FrameDecoder dec({counter_layout(16)});
-  Out o;
+  PulseOut o;
   const auto feed = [&](std::uint64_t c, std::uint32_t idx) {
     return dec.decode(counter_frame(0x302, c, 16, idx), o.v);
   };
@@ -87,7 +87,7 @@ TEST(CanPulseCounter, RepeatsWrapsSkipsAndReverseSteps) {
 
 TEST(CanPulseCounter, EightBitCounterWrapsManyTimes) {
   FrameDecoder dec({counter_layout(8)});
-  Out o;
+  PulseOut o;
   std::int64_t last = -1;
   for (std::uint64_t k = 0; k < 1000; ++k) {
     const auto d = dec.decode(counter_frame(0x302, k, 8, static_cast<std::uint32_t>(100 * k)), o.v);
@@ -130,7 +130,7 @@ struct Chain {
 void run_counter_chain(Chain& ch, double hz, double report_s, double seconds, unsigned bits) {
   const double fs = 25600.0;
   FrameDecoder dec({counter_layout(bits)});
-  Out o;
+  PulseOut o;
   std::vector<vibfuse::orders::Pulse> out(ch.tacho.max_emit());
   const double period = fs / hz;
   const auto reports = static_cast<int>(seconds / report_s);
@@ -191,7 +191,7 @@ TEST(CanPulseTimes, Int32TimesWithIndexByteAcrossThe32BitWrap) {
   ts.position_bits = 32;
   vibfuse::orders::TachoDecoder tacho(ts, 25600.0);
   std::vector<vibfuse::orders::Pulse> out(tacho.max_emit());
-  Out o;
+  PulseOut o;
   const double period = 25600.0 / 20.0;          // 20 Hz shaft
   const double t0 = 4294967296.0 - 40 * period;  // two seconds before the wrap
   std::uint64_t emitted = 0;

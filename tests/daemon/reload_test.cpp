@@ -14,7 +14,8 @@
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/daemon.hpp"
 
-namespace vibfuse::daemon {
+// Named per file: the test binary is one unity translation unit (tests/CMakeLists.txt).
+namespace vibfuse::daemon::reload_test {
 namespace {
 
 /// What the sequence probe saw of channel 0. Thread-safety: guarded by `mu`.
@@ -201,4 +202,4 @@ TEST(DiffReload, APublisherThatCannotComeUpLeavesThePipelineRunning) {
 }
 
 }  // namespace
-}  // namespace vibfuse::daemon
+}  // namespace vibfuse::daemon::reload_test

@@ -9,7 +9,8 @@
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/engine.hpp"
 
-namespace vibfuse::daemon {
+// Named per file: the test binary is one unity translation unit (tests/CMakeLists.txt).
+namespace vibfuse::daemon::tacho_test {
 namespace {
 
 const std::string kConfig = R"(sources:
@@ -169,4 +170,4 @@ TEST(TachoEngine, SharedTachoPulsesReachEveryChannelThenItIsLost) {
 }
 
 }  // namespace
-}  // namespace vibfuse::daemon
+}  // namespace vibfuse::daemon::tacho_test

@@ -21,6 +21,7 @@
 #include "vibfuse/alarms/publisher.hpp"
 #include "vibfuse/config/diagnostics.hpp"
 #include "vibfuse/recorder/recorder.hpp"
+#include "wav_read.hpp"
 
 namespace vibfuse {
 namespace {
@@ -39,19 +40,6 @@ double signal(std::int64_t i) {
   const double amp = i < kQuietEnd ? 0.2 : 0.9;
   const double v = amp * std::sin(2 * std::numbers::pi * kToneHz * static_cast<double>(i) / kFs);
   return std::round(v * 4096.0) / 4096.0;
-}
-
-std::vector<float> sox_read(const fs::path& f) {
-  std::string raw;
-  FILE* p = popen(("sox '" + f.string() + "' -t f32 - 2>/dev/null").c_str(), "r");
-  if (p == nullptr) return {};
-  char buf[65536];
-  std::size_t n = 0;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) raw.append(buf, n);
-  pclose(p);
-  std::vector<float> x(raw.size() / 4);
-  std::memcpy(x.data(), raw.data(), x.size() * 4);
-  return x;
 }
 
 /// Feeds the stream block by block; `gate` (when set) holds each block back until the other feed
@@ -149,7 +137,7 @@ TEST(AlarmCapture, AlarmRiseWritesPreAndPostTriggerSamples) {
   // The danger rise at 15360 comes as the first capture ends: absorbed, or a capture of its own.
   EXPECT_THAT(captured, testing::IsSubsetOf({trigger, std::int64_t{15360}}));
   ASSERT_FALSE(file.empty()) << "no capture at the alert rise";
-  const auto x = sox_read(file);
+  const auto x = recorder::test::sox_read(file);
   const std::int64_t pre = 5120, post = 2560;
   ASSERT_EQ(static_cast<std::int64_t>(x.size()), pre + post);
   for (std::size_t i = 0; i < x.size(); ++i) {

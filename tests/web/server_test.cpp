@@ -19,7 +19,8 @@
 
 #include "vibfuse/web/server.hpp"
 
-namespace vibfuse::web {
+// Named per file: the test binary is one unity translation unit (tests/CMakeLists.txt).
+namespace vibfuse::web::server_test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -309,4 +310,4 @@ TEST_F(ServerFixture, AMountWhosePublisherIsDownAnswers503) {
 }
 
 }  // namespace
-}  // namespace vibfuse::web
+}  // namespace vibfuse::web::server_test
