@@ -253,6 +253,8 @@ int run(const std::vector<std::string>& args) {
   probe.create = [](const config::RawNode&, const config::Context&) {
     return std::make_unique<LatencyProbe>();
   };
+  probe.float32_samples =
+      true;  // it reads no samples at all: a header ring when there is a history
   reg.publishers.push_back(probe);
 
   const double blocks_expected = channels * rate * seconds / 512.0;

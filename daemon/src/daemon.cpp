@@ -188,7 +188,10 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
     const auto& pc = next.outputs.publishers[i];
     const auto* desc = registries_.find_publisher(pc.type);
     if (desc == nullptr) throw std::logic_error("unknown publisher type '" + pc.type + "'");
-    rings[i] = std::make_unique<FusedRing>(desc->takes_blocks ? pc.queue_blocks : 1);
+    // A float32 type's ring keeps headers only when there is a history to read samples from.
+    rings[i] = std::make_unique<FusedRing>(
+        desc->takes_blocks ? pc.queue_blocks : 1,
+        desc->takes_blocks && desc->float32_samples ? shared_history.get() : nullptr);
     // A type's routes go to its first instance: two publishers cannot answer one path.
     if (!desc->http_prefixes.empty() &&
         std::find(mounted_types.begin(), mounted_types.end(), pc.type) == mounted_types.end()) {

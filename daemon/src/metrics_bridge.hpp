@@ -76,7 +76,9 @@ class MetricsBridge {
         src_connected_(gauge("vibfuse_source_connected", "1 while the device is connected.")),
         pub_blocks_(counter("vibfuse_publisher_blocks_total", "Fused blocks handed over.")),
         pub_dropped_(counter("vibfuse_publisher_dropped_blocks_total",
-                             "Fused blocks dropped because the publisher's ring was full.")),
+                             "Fused blocks dropped because the publisher's ring was full (or, "
+                             "for a header-only ring, the shared history no longer held their "
+                             "samples).")),
         pub_restarts_(counter("vibfuse_publisher_restarts_total", "Publisher restarts.")),
         pub_errors_(counter("vibfuse_publisher_errors_total", "Recoverable publisher errors.")),
         pub_fill_(

@@ -14,6 +14,13 @@
 
 namespace vibfuse::daemon {
 
+/// Samples of each channel a full ring of `pc` holds that the history already has: the ring
+/// interleaves the channels' blocks, about queue_blocks / channels of each (and one more for the
+/// block being read).
+inline std::size_t ring_lag_samples(const PublisherConfig& pc, std::size_t channels) {
+  return (pc.queue_blocks / std::max<std::size_t>(1, channels) + 2) * acquisition::kBlockCapacity;
+}
+
 /// Samples of history per channel (index = ChannelInfo::id) that `pubs` need; all 0: none.
 inline std::vector<std::size_t> shared_history_capacity(
     const std::vector<PublisherConfig>& pubs, const PluginRegistries& registries,
@@ -24,14 +31,20 @@ inline std::vector<std::size_t> shared_history_capacity(
     if (desc == nullptr || !desc->history_samples || !desc->takes_blocks) continue;
     config::RawNode settings = pc.settings;
     if (!settings.node.IsDefined()) settings.node = YAML::Node(YAML::NodeType::Map);
-    // The ring interleaves the channels' blocks: a full one holds about queue_blocks / channels
-    // blocks of each that the history already has (one more for the block being read).
-    const std::size_t lag = (pc.queue_blocks / std::max<std::size_t>(1, infos.size()) + 2) *
-                            acquisition::kBlockCapacity;
+    const std::size_t lag = ring_lag_samples(pc, infos.size());
     for (std::size_t c = 0; c < infos.size(); ++c) {
       const std::size_t need = desc->history_samples(settings, infos[c]);
       if (need > 0) cap[c] = std::max(cap[c], need + lag);
     }
+  }
+  // A float32_samples type (publisher.hpp) reads its blocks' samples from the history when there
+  // is one, which must then hold what that type's ring may lag. None is made for it alone:
+  // without one its ring keeps whole blocks.
+  const bool any = std::any_of(cap.begin(), cap.end(), [](std::size_t n) { return n > 0; });
+  for (const auto& pc : pubs) {
+    const auto* desc = registries.find_publisher(pc.type);
+    if (!any || desc == nullptr || !desc->takes_blocks || !desc->float32_samples) continue;
+    for (auto& n : cap) n = std::max(n, ring_lag_samples(pc, infos.size()));
   }
   return cap;
 }

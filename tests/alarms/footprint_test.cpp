@@ -4,15 +4,10 @@
 // must stay within the budget. A channel's own state is its two float32 sample rings (1 s short
 // window, 60 s of the decimated displacement signal): ~400 KiB; FFT plans, work buffers and
 // tables are shared (indicators::Workspace). Before the workspace it was 5.6 MiB.
-#include <malloc.h>
-
 #include <gtest/gtest.h>
 #include <prometheus/registry.h>
 
-#include <atomic>
-#include <cstdlib>
 #include <memory>
-#include <new>
 #include <stop_token>
 #include <string>
 
@@ -20,66 +15,7 @@
 #include "vibfuse/config/schema.hpp"
 #include "vibfuse/outputs/events.hpp"
 
-// GCC sees the replacement delete free() what the replacement new malloc()ed through inlined
-// std::allocator and cannot tell they pair up; they do.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-
-namespace {
-std::atomic<std::int64_t> g_live_bytes{0};
-
-void* counted(void* p) {
-  if (p == nullptr) throw std::bad_alloc();
-  g_live_bytes.fetch_add(static_cast<std::int64_t>(malloc_usable_size(p)),
-                         std::memory_order_relaxed);
-  return p;
-}
-void release(void* p) noexcept {
-  if (p == nullptr) return;
-  g_live_bytes.fetch_sub(static_cast<std::int64_t>(malloc_usable_size(p)),
-                         std::memory_order_relaxed);
-  std::free(p);
-}
-}  // namespace
-
-void* operator new(std::size_t n) {
-  return counted(std::malloc(n == 0 ? 1 : n));
-}
-void* operator new[](std::size_t n) {
-  return operator new(n);
-}
-void* operator new(std::size_t n, std::align_val_t a) {
-  const auto al = static_cast<std::size_t>(a);
-  return counted(std::aligned_alloc(al, (n + al - 1) / al * al));
-}
-void* operator new[](std::size_t n, std::align_val_t a) {
-  return operator new(n, a);
-}
-void operator delete(void* p) noexcept {
-  release(p);
-}
-void operator delete[](void* p) noexcept {
-  release(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  release(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  release(p);
-}
-void operator delete(void* p, std::align_val_t) noexcept {
-  release(p);
-}
-void operator delete[](void* p, std::align_val_t) noexcept {
-  release(p);
-}
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
-  release(p);
-}
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
-  release(p);
-}
+#include "../support/counting_new.hpp"
 
 namespace vibfuse::alarms {
 namespace {

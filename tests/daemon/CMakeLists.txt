@@ -3,11 +3,17 @@ if(NOT TARGET vibfuse::engine)
 endif()
 vibfuse_add_test(daemon_tests
   SOURCES config_test.cpp engine_test.cpp delay_test.cpp reload_test.cpp tacho_test.cpp
-          process_link_test.cpp
+          process_link_test.cpp fused_ring_test.cpp
   DEPS vibfuse::engine
   LABELS daemon)
 target_compile_definitions(daemon_tests PRIVATE
   VIBFUSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# Separate binary: it replaces the global operator new to count what the publishers' rings and
+# the stream publisher hold.
+vibfuse_add_test(daemon_footprint_test
+  SOURCES footprint_test.cpp
+  DEPS vibfuse::engine prometheus-cpp::core Threads::Threads
+  LABELS daemon)
 
 # `cmake --install` into a DESTDIR and `cpack -G DEB` (cmake/VibfusePackaging.cmake). A cross
 # build checks its package in an arm64 root instead (tools/ci-arm64.sh).

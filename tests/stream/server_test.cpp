@@ -327,8 +327,14 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
   ASSERT_EQ(code, 200) << body;
   const auto w = json_array(body, "samples");
   ASSERT_EQ(w.size(), 256U);
+  // The history is float32 (the stream's frames are too): each sample is the float32 of the fused
+  // one, exactly ("{:.9g}" round-trips a float32), i.e. within half a float32 step of it (2^-24
+  // relative, 2e-7 m/s^2 at 3.5 m/s^2: below one step of a 24-bit converter over +-50 m/s^2,
+  // 6e-6 m/s^2, so no sensor resolves what float32 drops).
   for (std::size_t i = 0; i < w.size(); ++i) {
-    EXPECT_NEAR(w[i], sine_value(0, 1536 - 256 + static_cast<std::int64_t>(i)), 1e-8);
+    const double want = sine_value(0, 1536 - 256 + static_cast<std::int64_t>(i));
+    EXPECT_EQ(static_cast<float>(w[i]), static_cast<float>(want)) << i;
+    EXPECT_NEAR(w[i], want, std::abs(want) * 0x1p-24);
   }
   EXPECT_THAT(body, testing::HasSubstr("\"first_index\":1280"));
 
@@ -344,7 +350,8 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
     const auto c1 = line.find(',');
     const auto c2 = line.rfind(',');
     EXPECT_EQ(std::stoll(line.substr(0, c1)), i);
-    EXPECT_NEAR(std::stod(line.substr(c2 + 1)), sine_value(0, i), 1e-8);
+    EXPECT_EQ(static_cast<float>(std::stod(line.substr(c2 + 1))),
+              static_cast<float>(sine_value(0, i)));
   }
 
   std::tie(code, body) = http_get(h.http_port(), "/api/v1/spectrum?channel=sine");
@@ -369,7 +376,11 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
   ASSERT_EQ(code, 200);
   EXPECT_EQ(body.substr(0, body.find('\n')), "frequency_hz,amplitude_m_s2");
   EXPECT_EQ(std::count(body.begin(), body.end(), '\n'), 1 + 129);
-  EXPECT_THAT(body, testing::HasSubstr("\n64,3\n"));  // bin 16 of 256 points = 64 Hz, exact
+  // Bin 16 of 256 points = 64 Hz: the tone's amplitude, to the float32 rounding of the samples
+  // (2e-7 m/s^2 each at most, 1e-8 on the bin here), as in the JSON spectrum above.
+  const auto at64 = body.find("\n64,");
+  ASSERT_NE(at64, std::string::npos) << body;
+  EXPECT_NEAR(std::stod(body.substr(at64 + 4)), kToneAmp, 1e-6);
 
   EXPECT_EQ(http_get(h.http_port(), "/api/v1/waveform").first, 400);
   EXPECT_EQ(http_get(h.http_port(), "/api/v1/waveform?channel=nope").first, 404);

@@ -610,7 +610,10 @@ const outputs::PublisherDescriptor& monitoring_publisher_descriptor() {
         if (!s || !(ci.fs_hz > 0)) return 0;  // create() reports invalid settings
         return indicators::next_fast_fft_size(
             static_cast<std::size_t>(std::lround(s->indicators.window_s * ci.fs_hz)));
-      }};
+      },
+      // float32_samples: the short windows are float32 history reads already, the long window a
+      // float32 ring; the block statistics lose nothing measurable (docs/threads.md).
+      true};
   return d;
 }
 

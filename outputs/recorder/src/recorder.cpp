@@ -624,6 +624,7 @@ outputs::PublisherDescriptor recorder_publisher_descriptor() {
   d.summary = "rotating float32 WAV recordings per channel, and event captures on triggers";
   d.settings_markdown = [] { return RecorderSettings::schema().markdown(); };
   d.http_prefixes = capture_prefixes();
+  d.float32_samples = true;  // its recordings and captures are float32 WAV
   d.history_samples = [](const config::RawNode& settings, const outputs::ChannelInfo& ci) {
     RecorderSettings s;
     config::Diagnostics diag("recorder");

@@ -88,7 +88,7 @@ web::Reply handle_api(const ApiView& v, const web::Request& req) {
     }
     n = static_cast<std::size_t>(s);
   }
-  n = std::min(n, h.ring.size());
+  n = std::min(n, h.size());
   if (spec) {
     std::size_t p2 = 1;
     while (p2 * 2 <= n) p2 *= 2;
@@ -98,6 +98,7 @@ web::Reply handle_api(const ApiView& v, const web::Request& req) {
     return web::json_error(503, "no samples yet");
   }
   const auto x = h.latest(n);
+  if (x.empty()) return web::json_error(503, "samples no longer held; try again");
   const std::int64_t first = h.next_index - static_cast<std::int64_t>(n);
   const double fs = c->fs_hz;
   // Time of the first returned sample, from the newest block's timestamp and the sample clock.

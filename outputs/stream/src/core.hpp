@@ -8,6 +8,7 @@
 #include <prometheus/gauge.h>
 #include <prometheus/registry.h>
 
+#include <algorithm>
 #include <array>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
@@ -22,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "vibfuse/outputs/history.hpp"
 #include "vibfuse/stream/protocol.hpp"
 #include "vibfuse/stream/stream_publisher.hpp"
 #include "vibfuse/web/http.hpp"
@@ -55,21 +57,35 @@ struct Metrics {
   explicit Metrics(prometheus::Registry& r);
 };
 
-/// Latest samples of one channel, for the HTTP API and the live view. Preallocated; publisher
-/// thread only.
+/// Latest samples of one channel, for the HTTP API and the live view: where they are (the
+/// daemon's shared float32 history, or the server's own when it has none) and what the publisher
+/// has seen of them. Publisher thread only.
 struct History {
-  /// m/s^2; capacity history_samples, size = samples held (the oldest overwritten when full).
-  boost::circular_buffer<double> ring;
-  std::int64_t next_index = 0;      ///< sample index after the newest sample
+  const outputs::SampleHistory* samples = nullptr;  ///< shared, or the server's own
+  std::uint32_t channel = 0;                        ///< ChannelInfo::id
+  std::size_t capacity = 0;                         ///< StreamSettings::history_samples
+  std::int64_t run_first = 0;       ///< first sample index of the contiguous run seen
+  std::int64_t next_index = 0;      ///< sample index after the newest sample seen
   std::int64_t newest_time_ns = 0;  ///< CLOCK_REALTIME of the newest block's first sample, ns
   std::int64_t newest_first = 0;    ///< sample index of that block's first sample
+  bool seen = false;                ///< a block has passed
 
-  void push(const double* x, std::size_t n) {
-    for (std::size_t i = 0; i < n; ++i) ring.push_back(x[i]);
+  /// A block passed: a gap (or a restart) starts a new run, as in the history itself.
+  void passed(std::int64_t first_index, std::size_t n) {
+    if (!seen || first_index != next_index) run_first = first_index;
+    seen = true;
+    next_index = first_index + static_cast<std::int64_t>(n);
   }
-  /// The newest n samples (n <= ring.size()), oldest first.
+  /// Samples held: the contiguous run seen so far, at most `capacity`.
+  [[nodiscard]] std::size_t size() const {
+    return seen ? std::min(capacity, static_cast<std::size_t>(next_index - run_first)) : 0;
+  }
+  /// The newest n samples seen (n <= size()), oldest first, in m/s^2 (float32 values); empty
+  /// when the shared history no longer holds them (counted in its lost_reads()).
   [[nodiscard]] std::vector<double> latest(std::size_t n) const {
-    return {ring.end() - static_cast<std::ptrdiff_t>(n), ring.end()};
+    std::vector<float> f(n);
+    if (!samples->read(channel, next_index - static_cast<std::int64_t>(n), n, f.data())) return {};
+    return {f.begin(), f.end()};
   }
 };
 
@@ -161,6 +177,7 @@ class Server {
   outputs::PublisherContext& ctx_;
   Metrics m_;
   tcp::acceptor stream_acc_;
+  std::unique_ptr<outputs::SampleHistory> own_history_;  // when the daemon keeps none
   std::vector<History> histories_;
   std::vector<std::shared_ptr<Client>> clients_;
   std::vector<std::shared_ptr<LiveSession>> lives_;

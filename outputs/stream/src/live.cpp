@@ -133,9 +133,10 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
 
   void send_frame() {
     const History& h = srv_.histories()[channel_];
-    const std::size_t n = std::min(window_, h.ring.size());
+    const std::size_t n = std::min(window_, h.size());
     if (n == 0) return;
     const auto x = h.latest(n);
+    if (x.empty()) return;  // no longer in the shared history: the next tick tries again
     decimate_minmax(x, std::min(points_, n), mins_, maxs_);
     const auto& info = srv_.channels()[channel_];
     const std::int64_t first = h.next_index - static_cast<std::int64_t>(n);

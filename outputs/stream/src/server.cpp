@@ -98,8 +98,22 @@ Metrics::Metrics(prometheus::Registry& r) {
 Server::Server(asio::io_context& io, const StreamSettings& s, outputs::PublisherContext& ctx,
                prometheus::Registry& registry)
     : io_(io), s_(s), ctx_(ctx), m_(registry), stream_acc_(io) {
+  // The daemon's shared history when it holds history_samples of every channel (it does when it
+  // sized it from this type's descriptor), else one of our own, written in publish().
+  const outputs::SampleHistory* shared = ctx.history;
+  for (std::uint32_t c = 0; shared != nullptr && c < ctx.channels.size(); ++c) {
+    if (shared->capacity(c) < s.history_samples) shared = nullptr;
+  }
+  if (shared == nullptr) {
+    own_history_ = std::make_unique<outputs::SampleHistory>(
+        std::vector<std::size_t>(ctx.channels.size(), s.history_samples));
+  }
   histories_.resize(ctx.channels.size());
-  for (auto& h : histories_) h.ring.set_capacity(s.history_samples);
+  for (std::uint32_t c = 0; c < histories_.size(); ++c) {
+    histories_[c].samples = shared != nullptr ? shared : own_history_.get();
+    histories_[c].channel = c;
+    histories_[c].capacity = s.history_samples;
+  }
   scratch_.resize(kSlotBytes);
   refresh_clock();
 }
@@ -127,8 +141,8 @@ void Server::publish(const outputs::FusedBlock& b) {
     return;
   }
   auto& h = histories_[b.channel];
-  h.push(b.samples.data(), b.count);
-  h.next_index = b.first_index + b.count;
+  if (own_history_) own_history_->write(b.channel, b.first_index, b.samples.data(), b.count);
+  h.passed(b.first_index, b.count);
   h.newest_first = b.first_index;
   h.newest_time_ns = b.mono_time_ns + realtime_offset_ns_;
   if (clients_.empty()) return;
@@ -325,6 +339,17 @@ outputs::PublisherDescriptor stream_publisher_descriptor() {
       "on the daemon's HTTP server";
   d.http_prefixes = detail::api_prefixes();
   d.settings_markdown = [] { return StreamSettings::schema().markdown(); };
+  // Its frames carry float32 samples, and its waveforms are read from the shared history.
+  d.float32_samples = true;
+  d.history_samples = [](const config::RawNode& settings, const outputs::ChannelInfo&) {
+    StreamSettings s;
+    config::Diagnostics diag("stream");
+    if (settings.present() && !StreamSettings::schema().parse_into(
+                                  settings.node, s, config::Context{diag, settings.path})) {
+      return std::size_t{0};  // invalid settings build no publisher (create() reports why)
+    }
+    return static_cast<std::size_t>(s.history_samples);
+  };
   d.create = [](const config::RawNode& settings,
                 const config::Context& c) -> std::unique_ptr<outputs::Publisher> {
     StreamSettings s;

@@ -8,6 +8,8 @@
 
 #include <boost/lockfree/spsc_queue.hpp>
 
+#include <algorithm>
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <limits>
@@ -86,39 +88,71 @@ struct EngineChannel {
 };
 
 /// One publisher's ring of fused blocks: the fusion thread pushes (dropping and counting when
-/// full), the publisher's thread reads through PublisherContext::next. SPSC: one producer (fusion
-/// thread), one consumer (the publisher thread); counters readable from any thread.
+/// full), the publisher's thread reads through PublisherContext::next. Built with the daemon's
+/// shared history (for a PublisherDescriptor::float32_samples type), it keeps block headers only
+/// and next() reads each block's samples back from the history, which the fusion thread wrote
+/// before the push; a block whose samples the history no longer holds (the publisher fell further
+/// behind than the history is long) is dropped and counted like a full ring's.
+/// SPSC: one producer (fusion thread), one consumer (the publisher thread); counters readable
+/// from any thread.
 class FusedRing {
  public:
-  explicit FusedRing(std::size_t capacity) : ring_(capacity) {}
+  explicit FusedRing(std::size_t capacity, const outputs::SampleHistory* samples_from = nullptr)
+      : history_(samples_from) {
+    if (history_ != nullptr) {
+      headers_ = std::make_unique<boost::lockfree::spsc_queue<outputs::FusedBlockHeader>>(capacity);
+      out_ = std::make_unique<outputs::FusedBlock>();
+    } else {
+      blocks_ = std::make_unique<boost::lockfree::spsc_queue<outputs::FusedBlock>>(capacity);
+    }
+  }
   /// Producer side. Never blocks.
   bool push(const outputs::FusedBlock& b) {
-    if (ring_.push(b)) {
-      pushed_.fetch_add(1, std::memory_order_relaxed);
-      return true;
-    }
-    dropped_.fetch_add(1, std::memory_order_relaxed);
-    return false;
+    const bool ok = headers_ ? headers_->push(b) : blocks_->push(b);
+    (ok ? pushed_ : dropped_).fetch_add(1, std::memory_order_relaxed);
+    return ok;
   }
   /// Consumer side, with PublisherContext::next semantics: the returned block stays valid until
   /// the following call.
   const outputs::FusedBlock* next() {
-    if (held_) {
-      ring_.pop();
-      held_ = false;
+    if (!headers_) {
+      if (held_) {
+        blocks_->pop();
+        held_ = false;
+      }
+      if (blocks_->read_available() == 0) return nullptr;
+      held_ = true;
+      return &blocks_->front();
     }
-    if (ring_.read_available() == 0) return nullptr;
-    held_ = true;
-    return &ring_.front();
+    while (headers_->read_available() != 0) {
+      static_cast<outputs::FusedBlockHeader&>(*out_) = headers_->front();
+      headers_->pop();
+      const std::uint32_t n = std::min<std::uint32_t>(out_->count, acquisition::kBlockCapacity);
+      if (history_->read(out_->channel, out_->first_index, n, f32_.data())) {
+        std::copy_n(f32_.data(), n, out_->samples.data());
+        return out_.get();
+      }
+      dropped_.fetch_add(1, std::memory_order_relaxed);
+    }
+    return nullptr;
   }
-  [[nodiscard]] bool empty() const { return ring_.read_available() == 0; }
-  [[nodiscard]] std::size_t fill() const { return ring_.read_available(); }
+  [[nodiscard]] bool empty() const { return fill() == 0; }
+  [[nodiscard]] std::size_t fill() const {
+    return headers_ ? headers_->read_available() : blocks_->read_available();
+  }
+  /// True when the ring keeps headers only (samples from the shared history).
+  [[nodiscard]] bool headers_only() const { return headers_ != nullptr; }
   [[nodiscard]] std::uint64_t pushed() const { return pushed_.load(std::memory_order_relaxed); }
   [[nodiscard]] std::uint64_t dropped() const { return dropped_.load(std::memory_order_relaxed); }
 
  private:
-  boost::lockfree::spsc_queue<outputs::FusedBlock> ring_;
-  bool held_ = false;  // consumer-only
+  const outputs::SampleHistory* history_;  // null: the ring keeps whole blocks
+  std::unique_ptr<boost::lockfree::spsc_queue<outputs::FusedBlock>> blocks_;
+  std::unique_ptr<boost::lockfree::spsc_queue<outputs::FusedBlockHeader>> headers_;
+  // Consumer-only: the block handed out last (header mode) and the history's float32 copy.
+  std::unique_ptr<outputs::FusedBlock> out_;
+  std::array<float, acquisition::kBlockCapacity> f32_{};
+  bool held_ = false;
   std::atomic<std::uint64_t> pushed_{0};
   std::atomic<std::uint64_t> dropped_{0};
 };

@@ -43,8 +43,10 @@ enum FusedFlag : std::uint32_t {
   kFusedGapBefore = 1U << 9,  ///< high-rate samples were missing before this block
 };
 
-/// One block of fused samples of one channel, with the drift state at its end. Plain data.
-struct FusedBlock {
+/// Everything of a FusedBlock but its samples: what a publisher ring keeps per block for a type
+/// that reads the samples back from the shared history (PublisherDescriptor::float32_samples),
+/// 0.6 KiB instead of 4.7. Plain data.
+struct FusedBlockHeader {
   std::uint32_t channel = 0;       ///< ChannelInfo::id
   std::uint32_t count = 0;         ///< valid samples
   std::uint32_t flags = 0;         ///< FusedFlag | acquisition::BlockFlag bits
@@ -54,7 +56,6 @@ struct FusedBlock {
   double drift = 0.0;              ///< drift estimate at the last sample, m/s^2
   double drift_rate = 0.0;         ///< m/s^3
   double innovation_rms = 0.0;     ///< stage-1 innovation RMS, m/s^2
-  std::array<double, acquisition::kBlockCapacity> samples{};  ///< fused acceleration, m/s^2
 
   // ---- Tacho (docs/orders.md); all zero / NaN on a channel without one ----
   /// Most tacho pulses one block carries; more wait for the channel's next block.
@@ -75,6 +76,11 @@ struct FusedBlock {
   /// Latest value of the channel's process stream (channels[].process_stream, e.g. a load
   /// register) when the block was fused, in that stream's unit; NaN without one or when stale.
   double process_value = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// One block of fused samples of one channel, with the drift state at its end. Plain data.
+struct FusedBlock : FusedBlockHeader {
+  std::array<double, acquisition::kBlockCapacity> samples{};  ///< fused acceleration, m/s^2
 };
 
 /// What a publisher's run() gets: the channels, a way to take fused blocks, a stop token.
@@ -130,6 +136,12 @@ struct PublisherDescriptor {
   /// sizes the shared history to the largest need plus what the publisher's ring may lag.
   std::function<std::size_t(const config::RawNode& settings, const ChannelInfo& channel)>
       history_samples;
+  /// True for a type that needs its blocks' samples only to float32 precision (it stores or
+  /// sends them as float32, like the recorder's WAV files and the stream's frames, or computes
+  /// from float32 copies anyway): when the daemon keeps a shared history, this type's ring then
+  /// holds block headers only and ctx.next fills each block's samples from the history (the
+  /// float32 values, as doubles): 4 KiB less per ring slot, 17 MiB at 64 channels (issue 14).
+  bool float32_samples = false;
 };
 
 }  // namespace vibfuse::outputs
