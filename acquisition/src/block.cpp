@@ -32,7 +32,8 @@ bool StreamQueue::publish(SampleBlock* block) {
   if (data_.push(block)) {
     counters_.published.store(counters_.published.load(std::memory_order_relaxed) + 1,
                               std::memory_order_relaxed);
-    if (Doorbell* bell = bell_.load(std::memory_order_acquire)) bell->ring();
+    if (Doorbell* bell = bell_.load(std::memory_order_acquire))
+      bell->ring(slot_.load(std::memory_order_relaxed));
     return true;
   }
   // Ring full: drop the newest (this one) and keep it for reuse, so the producer never waits and

@@ -27,6 +27,9 @@ void Doorbell::ring() noexcept {
 }
 
 void Doorbell::wait(std::uint32_t seen, std::chrono::nanoseconds timeout) noexcept {
+  // Rung already (the usual case right after a pass that found work): no sleep, and no sleeping
+  // flag that would make a producer ringing now pay a futex wake for nobody.
+  if (seq_.load(std::memory_order_seq_cst) != seen) return;
   sleeping_.store(1, std::memory_order_seq_cst);
   if (seq_.load(std::memory_order_seq_cst) == seen) {
     const auto s = std::chrono::duration_cast<std::chrono::seconds>(timeout);

@@ -84,7 +84,10 @@ void StreamWriter::write(std::int64_t first_index, std::span<const double> raw,
       b.flags |= sticky;
     }
     const std::size_t take = std::min<std::size_t>(n - i, kBlockCapacity - b.count);
-    for (std::size_t k = 0; k < take; ++k) b.samples[b.count + k] = cal.apply(raw[i + k]);
+    const double gain = cal.gain();  // hoisted by hand: one division per block, not per sample
+    for (std::size_t k = 0; k < take; ++k) {
+      b.samples[b.count + k] = (raw[i + k] - cal.offset) * gain;  // Calibration::apply
+    }
     b.count += static_cast<std::uint32_t>(take);
     i += take;
     if (b.count == kBlockCapacity) publish_pending();

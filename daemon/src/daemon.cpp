@@ -269,7 +269,7 @@ void Daemon::apply(DaemonConfig next, bool reloading) {
     } else {
       queues[i] = std::make_unique<acquisition::StreamQueue>(next.streams[i].queue_blocks);
     }
-    queues[i]->set_doorbell(&bell_);
+    queues[i]->set_doorbell(&bell_, i);
   }
 
   // --- Channels, reusing the filter state of unchanged ones. ----------------------------------

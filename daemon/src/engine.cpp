@@ -31,7 +31,13 @@ ChannelState::ChannelState(const fusion::ChannelParams& p, std::size_t history_s
 
 Engine::Engine(std::vector<EngineChannel> channels, std::vector<FusedRing*> sinks,
                acquisition::Doorbell* bell)
-    : channels_(std::move(channels)), sinks_(std::move(sinks)), bell_(bell) {}
+    : channels_(std::move(channels)), sinks_(std::move(sinks)), bell_(bell) {
+  for (const auto& ch : channels_) {
+    slots_.push_back({ch.high != nullptr ? ch.high->doorbell_slot() : 0,
+                      ch.low != nullptr ? ch.low->doorbell_slot() : 0,
+                      ch.tacho != nullptr || ch.process != nullptr});
+  }
+}
 
 Engine::~Engine() {
   stop();
@@ -72,13 +78,15 @@ void Engine::thread_main(std::stop_token stop) {
     const std::uint32_t seen = bell_ != nullptr ? bell_->seen() : 0;
     const bool worked = run_once();
     status_.heartbeat.fetch_add(1, kRelaxed);
-    if (worked) continue;
     if (bell_ != nullptr) {
       // Idle until a queue's producer rings: one wake-up per burst of blocks instead of one
       // per 200 us (each costs ~20 us of CPU on a VM, bench/RESULTS.md). The timeout keeps the
-      // heartbeat going and bounds a stop without a ring.
+      // heartbeat going and bounds a stop without a ring. After a pass that worked too: a
+      // block published during it rang after `seen`, so this returns at once, and without one
+      // there is nothing to look for (a second pass over every queue found nothing, at a cache
+      // miss per queue).
       bell_->wait(seen, 5ms);
-    } else {
+    } else if (!worked) {
       // No bell (tests): poll. 200 us keeps the added latency far below a block's duration.
       std::this_thread::sleep_for(200us);
     }
@@ -87,7 +95,17 @@ void Engine::thread_main(std::stop_token stop) {
 
 bool Engine::run_once() {
   bool worked = false;
-  for (auto& ch : channels_) {
+  // Which channels to look at: those whose queues rang since the last pass (a queue rings after
+  // every block it is handed, and a bit taken here before its queue is drained below cannot
+  // hide a block: one published after the take sets it again). Every channel without a bell.
+  const bool all = bell_ == nullptr || full_pass_;
+  const acquisition::Doorbell::ReadySet ready =
+      bell_ != nullptr ? bell_->take_ready() : acquisition::Doorbell::ReadySet{};
+  full_pass_ = false;
+  for (std::size_t c = 0; c < channels_.size(); ++c) {
+    const Slots& sl = slots_[c];
+    if (!all && !sl.always && !ready.test(sl.high) && !ready.test(sl.low)) continue;
+    EngineChannel& ch = channels_[c];
     if (ch.tacho) ch.tacho->poll();  // pulses first: the block fused below can carry them
     if (ch.process) ch.process->poll(mono_now_ns());
     // Low-rate first, and again before every high block: an update that arrived before its
@@ -127,15 +145,24 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
   ChannelStatus& st = *ch.status;
   const fusion::InputCounters& ac = ch.state->input.counters();
   if (r.count > 0) {
-    double sum_sq = 0.0;
-    double peak = 0.0;
-    for (std::uint32_t i = 0; i < r.count; ++i) {
-      const double v = out.samples[i];
-      if (std::isfinite(v)) {
-        sum_sq += v * v;
-        peak = std::max(peak, std::abs(v));
-      }
+    // Non-finite samples left out. Four partial sums and maxima, branch-free: independent
+    // chains run at the FPU's throughput instead of an add's latency per sample.
+    double sum4[4] = {0.0, 0.0, 0.0, 0.0};
+    double peak4[4] = {0.0, 0.0, 0.0, 0.0};
+    const double* v = out.samples.data();
+    const std::uint32_t n4 = r.count / 4 * 4;
+    const auto add = [&](std::size_t q, double x) {
+      const double a = std::abs(x);
+      const bool finite = a <= std::numeric_limits<double>::max();  // false for NaN and inf
+      sum4[q] += finite ? x * x : 0.0;
+      peak4[q] = finite && a > peak4[q] ? a : peak4[q];
+    };
+    for (std::uint32_t i = 0; i < n4; i += 4) {
+      for (std::size_t q = 0; q < 4; ++q) add(q, v[i + q]);
     }
+    for (std::uint32_t i = n4; i < r.count; ++i) add(0, v[i]);
+    const double sum_sq = (sum4[0] + sum4[1]) + (sum4[2] + sum4[3]);
+    const double peak = std::max(std::max(peak4[0], peak4[1]), std::max(peak4[2], peak4[3]));
     // Windows close on block boundaries: exact enough for a 1 s window of 512-sample blocks.
     ch.win_sum_sq += sum_sq;
     ch.win_peak = std::max(ch.win_peak, peak);

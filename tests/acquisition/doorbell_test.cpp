@@ -1,5 +1,6 @@
 // Doorbell: a consumer sleeping on it wakes for every block a producer publishes (no lost
-// wake-up, whatever the interleaving), and a ring before the wait is not missed. Each wait's
+// wake-up, whatever the interleaving), a ring before the wait is not missed, and the ready set
+// holds every slot that rang until the consumer takes it. Each wait's
 // timeout is far longer than the whole test may take, so a lost wake-up fails the test instead
 // of slowing it down. In the TSan-run binary (acquisition_stress).
 #include <gtest/gtest.h>
@@ -35,7 +36,7 @@ TEST(Doorbell, ATimeoutEndsAWaitWithoutARing) {
 TEST(Doorbell, TheConsumerWakesForEveryPublishedBlock) {
   StreamQueue q(8);
   Doorbell bell;
-  q.set_doorbell(&bell);
+  q.set_doorbell(&bell, 0);
   constexpr int kBlocks = 300;
   std::thread producer([&] {
     for (int i = 0; i < kBlocks; ++i) {
@@ -68,6 +69,23 @@ TEST(Doorbell, TheConsumerWakesForEveryPublishedBlock) {
   producer.join();
   EXPECT_EQ(received, kBlocks);
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 20s);
+}
+
+TEST(Doorbell, TheReadySetHoldsEverySlotRungUntilTaken) {
+  Doorbell bell;
+  bell.ring(3);
+  bell.ring(200);
+  bell.ring(3 + Doorbell::kSlots);  // wraps onto slot 3: a hint, never lost
+  const auto a = bell.take_ready();
+  EXPECT_TRUE(a.test(3));
+  EXPECT_TRUE(a.test(200));
+  EXPECT_FALSE(a.test(4));
+  EXPECT_FALSE(a.test(199));
+  const auto b = bell.take_ready();
+  EXPECT_FALSE(b.test(3)) << "taking clears the set";
+  EXPECT_FALSE(b.test(200));
+  bell.ring(64);
+  EXPECT_TRUE(bell.take_ready().test(64));
 }
 
 }  // namespace

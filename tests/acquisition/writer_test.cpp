@@ -1,8 +1,11 @@
-// StreamWriter: calibration, batching into full blocks, partial flush, gap detection, restart
+// StreamWriter: calibration (one multiply per sample, the same values as the division form),
+// batching into full blocks, partial flush, gap detection, restart
 // flag, per-block timestamps, and counted drops when the pool is exhausted.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <numeric>
+#include <random>
 
 #include "helpers.hpp"
 #include "vibfuse/acquisition/source.hpp"
@@ -33,6 +36,39 @@ TEST(StreamWriter, AppliesCalibration) {
   ASSERT_EQ(got[0].samples.size(), expect.size());
   for (std::size_t i = 0; i < expect.size(); ++i) {
     EXPECT_NEAR(got[0].samples[i], expect[i], 1e-9) << i;
+  }
+}
+
+// The writer multiplies by one gain instead of dividing every sample by the sensitivity: at
+// sensitivity 1 (raw already in the unit, the simulated sources) every value is the division
+// form's bit for bit, whatever the sign and unit; otherwise within two ulps of it.
+TEST(StreamWriter, TheGainFormMatchesTheDivisionForm) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1e3, 1e3);
+  const std::vector<Calibration> cals{{1.0, 0.0, 1.0, 1.0},
+                                      {1.0, 0.25, -1.0, 9.80665},
+                                      {0.05, 2.5, -1.0, 9.80665},
+                                      {0.1, 0.0, 1.0, 9.80665}};
+  for (std::size_t c = 0; c < cals.size(); ++c) {
+    const Calibration& cal = cals[c];
+    StreamQueue q(4);
+    StreamWriter w(0, StreamBinding{"p", 1000.0, cal}, q);
+    std::vector<double> raw(300);
+    for (auto& x : raw) x = u(rng);
+    w.write(0, raw, 0);
+    w.flush();
+    const auto got = drain(q);
+    ASSERT_EQ(got.size(), 1U);
+    for (std::size_t i = 0; i < raw.size(); ++i) {
+      const double division = cal.sign * (raw[i] - cal.offset) / cal.sensitivity * cal.unit_to_si;
+      if (cal.sensitivity == 1.0) {
+        EXPECT_EQ(got[0].samples[i], division) << c << " " << i;
+      } else {
+        EXPECT_LE(std::abs(got[0].samples[i] - division),
+                  2.0 * std::abs(std::nextafter(division, 0.0) - division))
+            << c << " " << i;
+      }
+    }
   }
 }
 

@@ -1,5 +1,6 @@
-// The fusion engine end to end without threads: stream queues in, real fusion::Channel, fused
-// blocks out through a publisher ring. The signal is analytic (a sine, a constant piezo offset),
+// The fusion engine end to end, driven pass by pass (and on its own thread with a doorbell):
+// stream queues in, real fusion::Channel, fused blocks out through a publisher ring. The signal
+// is analytic (a sine, a constant piezo offset),
 // so the expected fused output is known exactly: the sine.
 #include <gtest/gtest.h>
 
@@ -8,6 +9,7 @@
 #include <cmath>
 #include <numbers>
 #include <thread>
+#include <vector>
 
 #include "vibfuse/daemon/engine.hpp"
 
@@ -204,6 +206,134 @@ TEST(Engine, TheStallTestHookStopsHeartbeatAndFusionButNotStop) {
   // stop() still returns and fuses what was queued.
   r.engine->stop();
   EXPECT_EQ(r.engine->status().blocks.load(), 1U);
+}
+
+// With a doorbell, as in the daemon: a pass looks only at the channels whose queues rang (the
+// bell's ready set), and with many producers ringing while the engine's own thread sleeps on the
+// bell every block is still fused, none held back by a missed ring.
+/// Channels c = 0..n-1 on queues whose doorbell slots are 2c (high) and 2c + 1 (low).
+struct BellRig {
+  acquisition::Doorbell bell;
+  std::vector<std::unique_ptr<acquisition::StreamQueue>> queues;
+  FusedRing ring{4096};
+  std::unique_ptr<Engine> engine;
+  explicit BellRig(std::size_t channels) {
+    std::vector<EngineChannel> v;
+    for (std::size_t c = 0; c < channels; ++c) {
+      for (int q = 0; q < 2; ++q) {
+        queues.push_back(std::make_unique<acquisition::StreamQueue>(16));
+        queues.back()->set_doorbell(&bell, queues.size() - 1);
+      }
+      EngineChannel ch;
+      ch.info.id = static_cast<std::uint32_t>(c);
+      ch.info.name = "c" + std::to_string(c);
+      ch.info.fs_hz = kFs2;
+      // Degraded 3 blocks after the last pair: a high block fused just before its partner
+      // (published right after it) is not a loss.
+      ch.state = std::make_unique<ChannelState>(params(), 4096, 3 * static_cast<int>(kBlock));
+      ch.high = queues[2 * c].get();
+      ch.low = queues[2 * c + 1].get();
+      v.push_back(std::move(ch));
+    }
+    engine = std::make_unique<Engine>(std::move(v), std::vector<FusedRing*>{&ring}, &bell);
+  }
+  acquisition::StreamQueue& high(std::size_t c) { return *queues[2 * c]; }
+  acquisition::StreamQueue& low(std::size_t c) { return *queues[2 * c + 1]; }
+  /// Publishes channel c's step `i` (a high block, then its low block); false if a queue was
+  /// full (the caller retries later).
+  static bool publish(acquisition::StreamQueue& hi, acquisition::StreamQueue& lo, std::int64_t i) {
+    if (hi.fill() + 1 >= hi.capacity() || lo.fill() + 1 >= lo.capacity()) return false;
+    // With the ring at most capacity - 2 full, the pool (capacity + 2) has free blocks.
+    auto* b = hi.acquire();
+    auto* l = lo.acquire();
+    EXPECT_NE(b, nullptr);
+    EXPECT_NE(l, nullptr);
+    if (b == nullptr || l == nullptr) return true;  // counted as a failure above; no retry
+    const std::int64_t k2 = i * static_cast<std::int64_t>(kBlock);
+    b->first_index = k2;
+    b->count = kBlock;
+    b->mono_time_ns = mono_now_ns();
+    for (std::size_t j = 0; j < kBlock; ++j) {
+      b->samples[j] = signal(static_cast<double>(k2 + static_cast<std::int64_t>(j)) / kFs2) + 0.3;
+    }
+    l->first_index = k2 / kR;
+    l->count = kBlock / kR;
+    for (std::size_t j = 0; j < l->count; ++j) {
+      l->samples[j] =
+          signal(static_cast<double>(l->first_index + static_cast<std::int64_t>(j)) * kR / kFs2);
+    }
+    EXPECT_TRUE(hi.publish(b));
+    EXPECT_TRUE(lo.publish(l));
+    return true;
+  }
+};
+
+TEST(EngineBell, APassLooksOnlyAtTheChannelsWhoseQueuesRang) {
+  BellRig r(2);
+  EXPECT_FALSE(r.engine->run_once()) << "the first pass looks everywhere and finds nothing";
+  // A block handed over without a ring (its queue's bell detached): no pass looks for it.
+  r.high(1).set_doorbell(nullptr, 2);
+  r.low(1).set_doorbell(nullptr, 3);
+  ASSERT_TRUE(BellRig::publish(r.high(1), r.low(1), 0));
+  EXPECT_FALSE(r.engine->run_once());
+  EXPECT_EQ(r.engine->channels()[1].status->high_in.load(), 0U);
+  // Another channel's ring does not make a pass look at channel 1 either.
+  ASSERT_TRUE(BellRig::publish(r.high(0), r.low(0), 0));
+  EXPECT_TRUE(r.engine->run_once());
+  EXPECT_EQ(r.engine->channels()[0].status->high_in.load(), kBlock);
+  EXPECT_EQ(r.engine->channels()[1].status->high_in.load(), 0U);
+  // Channel 1's slot rings: the next pass fuses its block.
+  r.bell.ring(2);
+  EXPECT_TRUE(r.engine->run_once());
+  EXPECT_EQ(r.engine->channels()[1].status->high_in.load(), kBlock);
+  EXPECT_EQ(r.engine->status().blocks.load(), 2U);
+}
+
+// Producers on their own threads (one per two channels, like a DAQ module per channel group)
+// ring while the engine's thread sleeps on the bell and takes the ready set: every block is
+// fused, and the output is the sine once the offset is learnt (nothing was paired late).
+TEST(EngineBell, TheThreadFusesEveryBlockOfManyProducers) {
+  constexpr std::size_t kChannels = 8;
+  constexpr std::int64_t kSteps = 300;
+  BellRig r(kChannels);
+  r.engine->start();
+  std::vector<std::thread> producers;
+  for (std::size_t p = 0; p < kChannels / 2; ++p) {
+    producers.emplace_back([&r, p] {
+      for (std::int64_t i = 0; i < kSteps; ++i) {
+        for (std::size_t c = 2 * p; c < 2 * p + 2; ++c) {
+          while (!BellRig::publish(r.high(c), r.low(c), i)) std::this_thread::yield();
+        }
+        // Now and then let the engine fall asleep, so rings meet it awake and asleep.
+        if (i % 7 == 0) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      }
+    });
+  }
+  std::vector<std::size_t> fused(kChannels, 0);
+  double worst = 0.0;
+  const auto total = kChannels * static_cast<std::size_t>(kSteps) * kBlock;
+  std::size_t n = 0;
+  const auto limit = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (n < total && std::chrono::steady_clock::now() < limit) {
+    while (const outputs::FusedBlock* f = r.ring.next()) {
+      fused[f->channel] += f->count;
+      n += f->count;
+      if (f->first_index < 2 * static_cast<std::int64_t>(kFs2)) continue;  // converging
+      for (std::uint32_t i = 0; i < f->count; ++i) {
+        const double t = static_cast<double>(f->first_index + i) / kFs2;
+        worst = std::max(worst, std::abs(f->samples[i] - signal(t)));
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  for (auto& t : producers) t.join();
+  r.engine->stop();
+  EXPECT_EQ(n, total);
+  for (std::size_t c = 0; c < kChannels; ++c) {
+    EXPECT_EQ(fused[c], static_cast<std::size_t>(kSteps) * kBlock) << c;
+    EXPECT_EQ(r.engine->channels()[c].status->degraded_events.load(), 0U) << c;
+  }
+  EXPECT_LT(worst, 0.02);
 }
 
 }  // namespace

@@ -68,9 +68,16 @@ class StreamQueue {
   /// Producer: hands a filled block over. Never blocks: when the ring is full the block is
   /// dropped (counted) and kept for the next acquire(). Returns false when dropped.
   bool publish(SampleBlock* block);
-  /// The consumer's doorbell, rung after every published block (null: none; the consumer
-  /// polls). Settable from any thread; the bell must outlive the queue's producer.
-  void set_doorbell(Doorbell* bell) { bell_.store(bell, std::memory_order_release); }
+  /// The consumer's doorbell, rung with `slot` (the stream's index: Doorbell::ReadySet) after
+  /// every published block (null: none; the consumer polls). Settable from any thread (a reload
+  /// renumbers kept queues while their producers run); the bell must outlive the queue's
+  /// producer.
+  void set_doorbell(Doorbell* bell, std::size_t slot) {
+    slot_.store(slot, std::memory_order_relaxed);
+    bell_.store(bell, std::memory_order_release);
+  }
+  /// The ready-set slot given with the doorbell.
+  [[nodiscard]] std::size_t doorbell_slot() const { return slot_.load(std::memory_order_relaxed); }
 
   /// Consumer: next block in order, or nullptr when none is waiting.
   SampleBlock* pop();
@@ -92,6 +99,7 @@ class StreamQueue {
   boost::lockfree::spsc_queue<SampleBlock*> free_;
   SampleBlock* spare_ = nullptr;  // producer-only: a block whose publish failed
   std::atomic<Doorbell*> bell_{nullptr};
+  std::atomic<std::size_t> slot_{0};
   QueueCounters counters_;
 };
 

@@ -26,9 +26,13 @@ struct Calibration {
   double offset = 0.0;       ///< raw units
   double sign = 1.0;         ///< +1 or -1 (sensors mounted on opposite axes)
   double unit_to_si = 1.0;   ///< 9.80665 for g, 1 for m/s^2
-  [[nodiscard]] double apply(double raw) const {
-    return sign * (raw - offset) / sensitivity * unit_to_si;
-  }
+  /// SI units per raw unit, sign included.
+  [[nodiscard]] double gain() const { return sign / sensitivity * unit_to_si; }
+  /// One multiply per sample instead of a division: StreamWriter applies it to every sample on
+  /// the source thread (a division there was a tenth of the 64-channel daemon's CPU,
+  /// bench/RESULTS.md). Loop-invariant gain(), so the compiler hoists it out of a loop. Equal to
+  /// the formula above bit for bit when sensitivity is 1, within an ulp or two otherwise.
+  [[nodiscard]] double apply(double raw) const { return (raw - offset) * gain(); }
 };
 
 /// What the daemon tells a plugin about one stream it feeds.

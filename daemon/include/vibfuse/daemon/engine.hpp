@@ -141,7 +141,9 @@ struct EngineStatus {
 class Engine {
  public:
   /// `bell`: rung by the stream queues' producers (StreamQueue::set_doorbell); the idle thread
-  /// sleeps on it instead of polling. Null: it polls every 200 us (tests driving the engine).
+  /// sleeps on it instead of polling, and each pass visits only the channels whose queues rang
+  /// (its ready set; the first pass visits all). Null: it polls every 200 us and every pass
+  /// visits every channel (tests driving the engine).
   Engine(std::vector<EngineChannel> channels, std::vector<FusedRing*> sinks,
          acquisition::Doorbell* bell = nullptr);
   ~Engine();
@@ -180,6 +182,14 @@ class Engine {
   EngineStatus status_;
   std::atomic<bool> stall_{false};  // stall_for_test(): one relaxed load per loop pass
   acquisition::Doorbell* bell_ = nullptr;
+  /// Per channel: its queues' ready-set slots; `always`: visited every pass (a tacho or process
+  /// link is polled every pass, whatever rang).
+  struct Slots {
+    std::size_t high = 0, low = 0;
+    bool always = false;
+  };
+  std::vector<Slots> slots_;
+  bool full_pass_ = true;  ///< the next pass visits every channel (the first one)
   std::jthread thread_;
 };
 
