@@ -28,10 +28,11 @@ struct Calibration {
   double unit_to_si = 1.0;   ///< 9.80665 for g, 1 for m/s^2
   /// SI units per raw unit, sign included.
   [[nodiscard]] double gain() const { return sign / sensitivity * unit_to_si; }
-  /// One multiply per sample instead of a division: StreamWriter applies it to every sample on
-  /// the source thread (a division there was a tenth of the 64-channel daemon's CPU,
-  /// bench/RESULTS.md). Loop-invariant gain(), so the compiler hoists it out of a loop. Equal to
-  /// the formula above bit for bit when sensitivity is 1, within an ulp or two otherwise.
+  /// One multiply per sample by gain() instead of a division: StreamWriter applies this to every
+  /// sample on the source thread, with gain() taken once per write (the division made its loop
+  /// ~9 % of the 64-channel bench's CPU, half of that after: bench/RESULTS.md, "CPU, third
+  /// pass"). Equal to the formula above bit for bit when sensitivity is 1, within an ulp or two
+  /// otherwise (test StreamWriter.TheGainFormMatchesTheDivisionForm).
   [[nodiscard]] double apply(double raw) const { return (raw - offset) * gain(); }
 };
 
