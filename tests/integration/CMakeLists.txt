@@ -121,3 +121,16 @@ if(TARGET vibfuse-tap)
   set_tests_properties(integration.reload.tap_and_recordings_continuous_across_20_reloads
                        PROPERTIES TIMEOUT 120 LABELS integration RUN_SERIAL TRUE)
 endif()
+
+# vibfuse-bench soak: a 40-minute soak at 10.24 kHz measures for real and passes; a check that
+# cannot hold fails it (tests/integration/soak_test.py; the 30-day figures: bench/RESULTS.md).
+if(VIBFUSE_BUILD_BENCH)
+  foreach(t short_soak_measures_and_passes a_check_that_cannot_hold_fails_the_run
+            impossible_tolerances_are_refused)
+    add_test(NAME integration.soak.${t}
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/soak_test.py
+                     $<TARGET_FILE:vibfuse-bench> SoakTest.test_${t})
+    set_tests_properties(integration.soak.${t} PROPERTIES TIMEOUT 120 LABELS "integration;bench"
+                         RUN_SERIAL TRUE)
+  endforeach()
+endif()

@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""`vibfuse-bench soak` (bench/commands/soak.cpp, issue 15): a short soak at the lowest rate
+`mine` allows gives real measurements (one sample per period with every block of every channel
+in it, a resident set, open fds, recordings deleted by retention), and a check that cannot hold
+makes the command fail. The 30-day figures themselves are in bench/RESULTS.md ("Soak").
+
+Usage: soak_test.py VIBFUSE_BENCH [unittest args]
+"""
+import json
+import os
+import subprocess
+import sys
+import unittest
+
+VIBFUSE_BENCH = None
+
+# 40 simulated minutes of 2 channels at 10.24 kHz, sampled every 10 minutes, the first period
+# warm-up; a capture per channel every 10 minutes and a 4 MiB continuous budget (1 MiB files),
+# so retention has to delete: 2 x 10240 x 4 B x 2400 s = 187.5 MiB are recorded.
+SHORT = ["soak", "--hours", "0.6667", "--rate", "10240", "--period-s", "600", "--warmup-s",
+         "600", "--capture-interval-s", "600", "--rotate-bytes", "1048576", "--retention-bytes",
+         "4194304", "--event-retention-bytes", "1048576", "--json"]
+
+
+def soak(*extra):
+    p = subprocess.run([VIBFUSE_BENCH, *SHORT, *extra], capture_output=True, text=True,
+                       timeout=100)
+    return p, (json.loads(p.stdout) if p.stdout.strip().startswith("{") else None)
+
+
+class SoakTest(unittest.TestCase):
+    def test_short_soak_measures_and_passes(self):
+        p, j = soak()
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertTrue(j["ok"])
+        periods = int(0.6667 * 3600 // 600)
+        self.assertEqual(len(j["samples"]), periods)
+        self.assertEqual(j["signal_s"], periods * 600)
+        # Every sample fused and seen by the probe, period by period.
+        self.assertGreaterEqual(j["fused_samples"], periods * j["expected_samples_per_period"])
+        for s in j["samples"]:
+            self.assertEqual(s["blocks"], j["expected_blocks_per_period"], s)
+            self.assertGreater(s["rss_bytes"], 10 * 1024 * 1024, s)
+            self.assertGreater(s["fds"], 3, s)
+            # The drift estimate tracks the scenario's drift (0.05 .. 0.85 m/s^2) to well below
+            # its size, but is not the truth itself: an error of exactly 0 would be a bug.
+            self.assertGreater(s["drift_rms_m_s2"], 0.0, s)
+            self.assertLess(s["drift_max_m_s2"], 0.2, s)
+            self.assertGreater(s["continuous_bytes"], 0, s)
+            self.assertLessEqual(s["continuous_bytes_max"], 4194304 + 1048576, s)
+        # Retention deleted: far more was recorded than the budget holds.
+        self.assertGreater(j["recorded_bytes"], 20 * 4194304)
+        # Interval captures were written (one per channel per 10 min) and the budget held.
+        self.assertGreaterEqual(j["samples"][-1]["captures"], 2 * (periods - 1))
+        self.assertEqual(j["vibration_alarms"] + j["health_alarms"], 0)
+        self.assertEqual(j["publisher_ring_drops"], 0)
+        for name, c in j["checks"].items():
+            self.assertTrue(c["ok"], (name, c))
+
+    def test_a_check_that_cannot_hold_fails_the_run(self):
+        # No estimate is within 1e-9 m/s^2 of the true drift: the drift check must fail, exit 1,
+        # while the other checks still pass (the failure is the drift's, not a broken run).
+        p, j = soak("--drift-max-m-s2", "1e-9")
+        self.assertEqual(p.returncode, 1, p.stdout + p.stderr)
+        self.assertFalse(j["ok"])
+        self.assertFalse(j["checks"]["drift"]["ok"])
+        self.assertGreater(j["checks"]["drift"]["value"], 1e-9)
+        for name in ("complete", "rss", "fds", "false_alarms", "disk_continuous", "disk_events"):
+            self.assertTrue(j["checks"][name]["ok"], (name, j["checks"][name]))
+
+    def test_impossible_tolerances_are_refused(self):
+        for argv, needle in ((["--rss-tolerance-mib", "0"], "--rss-tolerance-mib"),
+                             (["--rate", "8000"], "--rate"),
+                             (["--days", "1", "--hours", "2"], "excludes")):
+            p = subprocess.run([VIBFUSE_BENCH, "soak", *argv], capture_output=True, text=True,
+                               timeout=30)
+            self.assertEqual(p.returncode, 2, (argv, p.stderr))
+            self.assertIn(needle, p.stderr, argv)
+
+
+if __name__ == "__main__":
+    VIBFUSE_BENCH = os.path.abspath(sys.argv[1])
+    unittest.main(argv=[sys.argv[0]] + sys.argv[2:], verbosity=2)
