@@ -29,6 +29,7 @@
 
 #include "command.hpp"
 #include "live_clients.hpp"
+#include "publisher_counters.hpp"
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/daemon.hpp"
 
@@ -134,20 +135,6 @@ std::string make_config(int channels, double rate_hz, double seconds, const std:
   // and trips `stream_stalled`, so the full set logs errors only.
   s += monitoring ? "logging: {level: error}\n" : "logging: {level: warn}\n";
   return s;
-}
-
-/// Per-publisher value of a counter family of the daemon's registry, by the `publisher` label.
-std::map<std::string, double> per_publisher(prometheus::Registry& reg, const std::string& family) {
-  std::map<std::string, double> out;
-  for (const auto& f : reg.Collect()) {
-    if (f.name != family) continue;
-    for (const auto& m : f.metric) {
-      for (const auto& l : m.label) {
-        if (l.name == "publisher") out[l.value] += m.counter.value;
-      }
-    }
-  }
-  return out;
 }
 
 /// CPU seconds of each thread of this process, largest first, with its name (from
@@ -339,10 +326,11 @@ int run(const std::vector<std::string>& args) {
   double client_cpu = 0.0;
   for (const auto& [s_cpu, name] : per_thread) client_cpu += name == "bench-live" ? s_cpu : 0.0;
   d.housekeeping();  // publisher counters into the registry
-  const auto pub_blocks = per_publisher(d.registry(), "vibfuse_publisher_blocks_total");
-  const auto pub_drops = per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
+  const auto pub_blocks = bench::per_publisher(d.registry(), "vibfuse_publisher_blocks_total");
+  const auto pub_drops =
+      bench::per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
   // Recoverable errors, e.g. a shared-history read that came too late (docs/threads.md).
-  const auto pub_errors = per_publisher(d.registry(), "vibfuse_publisher_errors_total");
+  const auto pub_errors = bench::per_publisher(d.registry(), "vibfuse_publisher_errors_total");
   d.stop();
   // Queue drops show up as index gaps; publisher ring drops in the daemon's counters.
   rusage ru{};

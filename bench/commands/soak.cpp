@@ -35,6 +35,7 @@
 #include <thread>
 
 #include "command.hpp"
+#include "publisher_counters.hpp"
 #include "soak_probe.hpp"
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/daemon.hpp"
@@ -70,6 +71,7 @@ struct Options {
   long long retention_bytes = 128LL << 20;
   long long event_retention_bytes = 8LL << 20;
   double capture_interval_s = 3600.0;
+  int publisher_queue = 4096;
   std::string dir;
   bool keep = false;
   bool json = false;
@@ -111,8 +113,10 @@ std::string make_config(const Options& o, const std::string& dir) {
          lag_s + ", drift: {quartz_corner_hz: " + std::to_string(o.rate_hz / ratio / 4) +
          ", quartz_order: 2, observation_var: 9.09e-4}, denoise: {measurement_var: 9.0e-4}}}\n";
   }
-  // Rings of 1024 blocks like `bench daemon` at max speed: the 5 ms poll of the publishers.
-  const std::string q = "queue_blocks: 1024";
+  // At max speed the fusion thread runs as fast as the sources (8 800 blocks/s at 2 x 10.24 kHz
+  // on this machine): 4096 blocks are 0.47 s of a publisher being descheduled on a loaded
+  // machine, where 1024 (`bench daemon`) dropped blocks.
+  const std::string q = "queue_blocks: " + std::to_string(o.publisher_queue);
   s += "http: {listen: \"127.0.0.1:0\"}\noutputs:\n  metrics: {window_s: 1.0}\n  publishers:\n";
   s += "    - {name: probe, type: soak-probe, " + q + "}\n";
   s += "    - {name: monitor, type: monitoring, " + q +
@@ -189,6 +193,7 @@ struct Sample {
   double drift_rms = 0.0;  ///< m/s^2
   double drift_max = 0.0;  ///< m/s^2
   std::uint64_t blocks = 0;
+  std::uint64_t fused = 0;  ///< samples of all channels in the period
   std::uint64_t flagged = 0;
   std::uint64_t alarms = 0;  ///< vibration + health rises so far
   std::uint64_t captures = 0;
@@ -268,6 +273,8 @@ int run(const std::vector<std::string>& args) {
                  "monitoring captures.interval_s: an event capture per channel this often, s of "
                  "signal (default 3600; 0 off)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--publisher-queue", o.publisher_queue, "blocks per publisher ring (default 4096)")
+      ->check(CLI::PositiveNumber);
   app.add_option("--dir", o.dir, "recorder directory (default: a fresh temporary one, removed)");
   app.add_flag("--keep", o.keep, "keep the recorder directory");
   app.add_flag("--json", o.json, "print one JSON object instead of the table");
@@ -372,6 +379,7 @@ int run(const std::vector<std::string>& args) {
       s.rss = rss_bytes();
       s.fds = open_fds();
       s.blocks = st.n;
+      s.fused = st.samples;
       s.flagged = st.flagged;
       s.drift_rms = st.n > 0 ? std::sqrt(st.sum_sq / static_cast<double>(st.n))
                              : std::numeric_limits<double>::quiet_NaN();
@@ -413,8 +421,20 @@ int run(const std::vector<std::string>& args) {
     gaps += c.status->high_gap_samples.load() + c.status->low_gap_samples.load();
   }
   d.housekeeping();  // publisher counters into the registry
-  const double ring_drops = counter_total(d.registry(), "vibfuse_publisher_dropped_blocks_total");
-  const double pub_errors = counter_total(d.registry(), "vibfuse_publisher_errors_total");
+  const auto pub_drops =
+      bench::per_publisher(d.registry(), "vibfuse_publisher_dropped_blocks_total");
+  const auto pub_errors = bench::per_publisher(d.registry(), "vibfuse_publisher_errors_total");
+  double ring_drops = 0.0;
+  std::string pub_json;
+  std::string pub_text;
+  for (const auto& [name, dropped] : pub_drops) {
+    const double errors = pub_errors.count(name) ? pub_errors.at(name) : 0.0;
+    ring_drops += dropped;
+    pub_json += std::string(pub_json.empty() ? "" : ", ") + "\"" + name +
+                "\": {\"dropped\": " + bench::json_number(dropped) +
+                ", \"errors\": " + bench::json_number(errors) + "}";
+    pub_text += " " + name + " " + bench::json_number(dropped) + "/" + bench::json_number(errors);
+  }
   const double rec_lost = counter_total(d.registry(), "vibfuse_recorder_lost_samples_total") +
                           counter_total(d.registry(), "vibfuse_recorder_write_errors_total");
   // float32 WAV: 4 bytes per recorded sample, before retention deleted any.
@@ -429,10 +449,16 @@ int run(const std::vector<std::string>& args) {
       static_cast<double>(o.channels) * static_cast<double>(probe.period_samples);
   std::vector<Check> checks;
   {
-    Check c{"complete",
-            samples.size() == n_periods && ring_drops == 0 && gaps == 0 && rec_lost == 0,
-            static_cast<double>(samples.size()), static_cast<double>(n_periods),
-            "every period sampled (not interrupted); no ring drop, gap or recorder loss"};
+    // The probe saw every sample of every channel in every period (its ring dropped none).
+    bool all_fused = true;
+    for (const auto& smp : samples) {
+      all_fused = all_fused && static_cast<double>(smp.fused) == expected_per_period;
+    }
+    Check c{
+        "complete",
+        samples.size() == n_periods && all_fused && ring_drops == 0 && gaps == 0 && rec_lost == 0,
+        static_cast<double>(samples.size()), static_cast<double>(n_periods),
+        "every period sampled whole (not interrupted); no ring drop, gap or recorder loss"};
     checks.push_back(c);
   }
   if (samples.size() > warmup) {
@@ -488,11 +514,8 @@ int run(const std::vector<std::string>& args) {
         ", \"sim_days_per_wall_hour\": " + bench::json_number(days_per_wall_h) +
         ", \"fused_samples\": " + std::to_string(fused) +
         ", \"expected_samples_per_period\": " + bench::json_number(expected_per_period) +
-        ", \"expected_blocks_per_period\": " +
-        bench::json_number(expected_per_period / acquisition::kBlockCapacity) +
-        ", \"publisher_ring_drops\": " + bench::json_number(ring_drops) +
-        ", \"publisher_errors\": " + bench::json_number(pub_errors) +
-        ", \"recorder_lost_or_errors\": " + bench::json_number(rec_lost) +
+        ", \"publisher_ring_drops\": " + bench::json_number(ring_drops) + ", \"publishers\": {" +
+        pub_json + "}" + ", \"recorder_lost_or_errors\": " + bench::json_number(rec_lost) +
         ", \"recorded_bytes\": " + bench::json_number(recorded) +
         ", \"gap_samples\": " + std::to_string(gaps) +
         ", \"vibration_alarms\": " + std::to_string(vib_alarms) +
@@ -504,6 +527,7 @@ int run(const std::vector<std::string>& args) {
            ", \"wall_s\": " + bench::json_number(s.wall_s) +
            ", \"rss_bytes\": " + bench::json_number(s.rss) + ", \"fds\": " + std::to_string(s.fds) +
            ", \"blocks\": " + std::to_string(s.blocks) +
+           ", \"fused_samples\": " + std::to_string(s.fused) +
            ", \"flagged_blocks\": " + std::to_string(s.flagged) +
            ", \"drift_rms_m_s2\": " + bench::json_number(s.drift_rms) +
            ", \"drift_max_m_s2\": " + bench::json_number(s.drift_max) +
@@ -532,10 +556,10 @@ int run(const std::vector<std::string>& args) {
         sim_s / 86400.0, wall_s, days_per_wall_h, static_cast<unsigned long long>(fused),
         static_cast<double>(fused) / wall_s);
     std::printf(
-        "  recorded %.0f MiB in all; publisher ring drops %.0f, publisher errors %.0f, recorder "
+        "  recorded %.0f MiB in all; publisher ring drops %.0f (dropped/errors:%s), recorder "
         "lost samples + write errors %.0f, "
         "gap samples %llu, bus events lost %llu\n",
-        recorded / 1048576.0, ring_drops, pub_errors, rec_lost,
+        recorded / 1048576.0, ring_drops, pub_text.c_str(), rec_lost,
         static_cast<unsigned long long>(gaps),
         static_cast<unsigned long long>(probe.events_lost.load()));
     for (std::size_t i = 0; i < notes; ++i) {

@@ -23,6 +23,7 @@ struct PeriodStats {
   double sum_sq = 0.0;        ///< m^2/s^4
   double max_abs = 0.0;       ///< m/s^2
   std::uint64_t n = 0;        ///< blocks
+  std::uint64_t samples = 0;  ///< fused samples in those blocks
   std::uint64_t flagged = 0;  ///< blocks flagged degraded or with a gap before them
 };
 
@@ -89,6 +90,7 @@ class Probe final : public outputs::Publisher {
         st.sum_sq += err * err;
         st.max_abs = std::max(st.max_abs, std::abs(err));
         ++st.n;
+        st.samples += b->count;
         if ((b->flags & (outputs::kFusedDegraded | outputs::kFusedGapBefore)) != 0) ++st.flagged;
       }
       passed[b->channel] = static_cast<std::size_t>((last + 1) / s.period_samples);

@@ -122,7 +122,7 @@ if(TARGET vibfuse-tap)
                        PROPERTIES TIMEOUT 120 LABELS integration RUN_SERIAL TRUE)
 endif()
 
-# vibfuse-bench soak: a 40-minute soak at 10.24 kHz measures for real and passes; a check that
+# vibfuse-bench soak: a 30-minute soak at 10.24 kHz measures for real and passes; a check that
 # cannot hold fails it (tests/integration/soak_test.py; the 30-day figures: bench/RESULTS.md).
 if(VIBFUSE_BUILD_BENCH)
   foreach(t short_soak_measures_and_passes a_check_that_cannot_hold_fails_the_run

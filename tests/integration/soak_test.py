@@ -14,12 +14,16 @@ import unittest
 
 VIBFUSE_BENCH = None
 
-# 40 simulated minutes of 2 channels at 10.24 kHz, sampled every 10 minutes, the first period
-# warm-up; a capture per channel every 10 minutes and a 4 MiB continuous budget (1 MiB files),
-# so retention has to delete: 2 x 10240 x 4 B x 2400 s = 187.5 MiB are recorded.
-SHORT = ["soak", "--hours", "0.6667", "--rate", "10240", "--period-s", "600", "--warmup-s",
-         "600", "--capture-interval-s", "600", "--rotate-bytes", "1048576", "--retention-bytes",
-         "4194304", "--event-retention-bytes", "1048576", "--json"]
+# 30 simulated minutes of 2 channels at 10.24 kHz, sampled every 7.5 minutes, the first period
+# warm-up; a capture per channel every 7.5 minutes and a 4 MiB continuous budget (1 MiB files),
+# so retention has to delete: 2 x 10240 x 4 B x 1800 s = 141 MiB are recorded. About 8 s of
+# wall time on 2 idle cores, 15-20 s at a load average of 10.
+HOURS = 0.5
+PERIOD_S = 450
+SHORT = ["soak", "--hours", str(HOURS), "--rate", "10240", "--period-s", str(PERIOD_S),
+         "--warmup-s", str(PERIOD_S), "--capture-interval-s", str(PERIOD_S), "--rotate-bytes",
+         "1048576", "--retention-bytes", "4194304", "--event-retention-bytes", "1048576",
+         "--json"]
 
 
 def soak(*extra):
@@ -33,13 +37,14 @@ class SoakTest(unittest.TestCase):
         p, j = soak()
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         self.assertTrue(j["ok"])
-        periods = int(0.6667 * 3600 // 600)
+        periods = int(HOURS * 3600 // PERIOD_S)
         self.assertEqual(len(j["samples"]), periods)
-        self.assertEqual(j["signal_s"], periods * 600)
+        self.assertEqual(j["signal_s"], periods * PERIOD_S)
         # Every sample fused and seen by the probe, period by period.
         self.assertGreaterEqual(j["fused_samples"], periods * j["expected_samples_per_period"])
         for s in j["samples"]:
-            self.assertEqual(s["blocks"], j["expected_blocks_per_period"], s)
+            self.assertEqual(s["fused_samples"], j["expected_samples_per_period"], s)
+            self.assertGreaterEqual(s["blocks"], s["fused_samples"] / 512, s)
             self.assertGreater(s["rss_bytes"], 10 * 1024 * 1024, s)
             self.assertGreater(s["fds"], 3, s)
             # The drift estimate tracks the scenario's drift (0.05 .. 0.85 m/s^2) to well below
@@ -50,8 +55,11 @@ class SoakTest(unittest.TestCase):
             self.assertLessEqual(s["continuous_bytes_max"], 4194304 + 1048576, s)
         # Retention deleted: far more was recorded than the budget holds.
         self.assertGreater(j["recorded_bytes"], 20 * 4194304)
-        # Interval captures were written (one per channel per 10 min) and the budget held.
-        self.assertGreaterEqual(j["samples"][-1]["captures"], 2 * (periods - 1))
+        # Interval captures were written (one per channel per period; the recorder announces one
+        # once its 3 s after the trigger are on disk, so the newest may come after the last
+        # sample) and their budget held (checks below).
+        self.assertGreaterEqual(j["samples"][-1]["captures"], 2 * (periods - 2))
+        self.assertGreater(j["samples"][-1]["event_bytes"], 0)
         self.assertEqual(j["vibration_alarms"] + j["health_alarms"], 0)
         self.assertEqual(j["publisher_ring_drops"], 0)
         for name, c in j["checks"].items():
