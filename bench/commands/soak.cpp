@@ -83,13 +83,15 @@ std::string make_config(const Options& o, const std::string& dir) {
   const std::string fs = std::to_string(o.rate_hz);
   const std::string fs1 = std::to_string(o.rate_hz / ratio);
   std::string s = "sources:\n";
+  // Endless sources (duration_s 0), stopped once the last period is sampled: a source that had
+  // played its duration while another channel was still behind stalled its stream for seconds
+  // of wall time and raised stream_stalled before the last sample (4-day run, bench/RESULTS.md).
   for (int c = 0; c < o.channels; ++c) {  // one per channel: the generators run in parallel
     s += "  - name: sim" + std::to_string(c) +
          "\n    type: simulated\n    settings:\n      mode: scenario\n      speed: " + o.speed +
          "\n      block_period_s: " + std::to_string(acquisition::kBlockCapacity / o.rate_hz) +
-         "\n      duration_s: " + std::to_string(o.seconds() + 1.0) +
-         "\n      channels:\n        - {piezo_stream: p" + std::to_string(c) +
-         ", quartz_stream: q" + std::to_string(c) +
+         "\n      duration_s: 0" + "\n      channels:\n        - {piezo_stream: p" +
+         std::to_string(c) + ", quartz_stream: q" + std::to_string(c) +
          ", scenario: {name: mine, seed: " + std::to_string(11 + c) + ", fs2_hz: " + fs +
          ", ratio: " + std::to_string(ratio) + "}}\n";
   }
@@ -115,7 +117,7 @@ std::string make_config(const Options& o, const std::string& dir) {
   }
   // At max speed the fusion thread runs as fast as the sources (8 800 blocks/s at 2 x 10.24 kHz
   // on this machine): 4096 blocks are 0.47 s of a publisher being descheduled on a loaded
-  // machine, where 1024 (`bench daemon`) dropped blocks.
+  // machine, where 1024 (`bench daemon`) dropped blocks (RESULTS.md, "Soak").
   const std::string q = "queue_blocks: " + std::to_string(o.publisher_queue);
   s += "http: {listen: \"127.0.0.1:0\"}\noutputs:\n  metrics: {window_s: 1.0}\n  publishers:\n";
   s += "    - {name: probe, type: soak-probe, " + q + "}\n";
@@ -159,26 +161,36 @@ struct Disk {
   int files = 0;
 };
 
+/// A file's size, 0 when it is gone: retention deletes files while the directory is listed
+/// (its error code is the file's own, so a vanished file never ends the listing early).
+double size_or_zero(const fs::path& p) {
+  std::error_code ec;
+  const auto n = fs::file_size(p, ec);
+  return ec ? 0.0 : static_cast<double>(n);
+}
+
 Disk disk_use(const fs::path& dir) {
   Disk d;
   std::error_code ec;
   for (auto it = fs::directory_iterator(dir, ec); !ec && it != fs::end(it); it.increment(ec)) {
-    if (it->is_regular_file(ec)) {
-      d.continuous += static_cast<double>(it->file_size(ec));
+    std::error_code type_ec;
+    if (it->is_regular_file(type_ec)) {
+      d.continuous += size_or_zero(it->path());
       ++d.files;
     }
   }
+  ec.clear();
   for (auto it = fs::directory_iterator(dir / "events", ec); !ec && it != fs::end(it);
        it.increment(ec)) {
-    if (!it->is_regular_file(ec)) continue;
-    const auto size = static_cast<double>(it->file_size(ec));
+    std::error_code type_ec;
+    if (!it->is_regular_file(type_ec)) continue;
+    const double size = size_or_zero(it->path());
     d.events += size;
     ++d.files;
     if (it->path().extension() == ".wav") {
       fs::path side = it->path();
       side.replace_extension(".json");
-      const auto side_size = fs::exists(side, ec) ? fs::file_size(side, ec) : 0;
-      d.largest_event = std::max(d.largest_event, size + static_cast<double>(side_size));
+      d.largest_event = std::max(d.largest_event, size + size_or_zero(side));
     }
   }
   return d;
