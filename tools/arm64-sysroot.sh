@@ -14,7 +14,11 @@ set -euo pipefail
 dir=${1:?usage: arm64-sysroot.sh DIR}
 export DEBIAN_FRONTEND=noninteractive
 
-host_pkgs=(mmdebstrap g++-aarch64-linux-gnu qemu-user-static binfmt-support ccache)
+# arch-test, gpg and libdpkg-perl are only Recommends of mmdebstrap, which --no-install-recommends
+# leaves out, yet it needs them for a foreign architecture ("install arch-test for foreign
+# architecture support") and for the archive keyring; a fresh machine has none of them.
+host_pkgs=(mmdebstrap arch-test gpg libdpkg-perl g++-aarch64-linux-gnu qemu-user-static
+  binfmt-support ccache)
 missing=()
 for p in "${host_pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
