@@ -24,9 +24,9 @@ if(VIBFUSE_SANITIZE)
 endif()
 
 # Instrumented builds (CI's ASan + UBSan suite, fuzzing, TSan) keep -O2 but only line tables for
-# their reports' stack traces: full -g made the sanitized compile ~1.7x slower (stage2.cpp with
-# clang: 137 s at -O2 -g -O3, 81 s at -O2 -gline-tables-only), time CI pays on every run. The
-# hot loops' -O3 (VIBFUSE_HOT_OPT) is for speed, which instrumented code does not measure.
+# their reports' stack traces, and drop the hot loops' -O3 (VIBFUSE_HOT_OPT, for speed, which
+# instrumented code does not measure): stage2.cpp under clang with the sanitizers took 137 s at
+# -O2 -g -O3, 108 s at -O1 -g, 81 s at -O2 (or -O1) -gline-tables-only, time CI pays every run.
 set(VIBFUSE_HOT_OPT $<$<NOT:$<CONFIG:Debug>>:-O3>)
 if(VIBFUSE_FUZZ OR VIBFUSE_SANITIZE)
   if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")

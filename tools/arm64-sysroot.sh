@@ -14,9 +14,10 @@ set -euo pipefail
 dir=${1:?usage: arm64-sysroot.sh DIR}
 export DEBIAN_FRONTEND=noninteractive
 
-# arch-test, gpg and libdpkg-perl are only Recommends of mmdebstrap, which --no-install-recommends
-# leaves out, yet it needs them for a foreign architecture ("install arch-test for foreign
-# architecture support") and for the archive keyring; a fresh machine has none of them.
+# arch-test is only a Recommends of mmdebstrap, which --no-install-recommends leaves out, yet
+# mmdebstrap needs it for a foreign architecture (a fresh machine failed with "install arch-test
+# for foreign architecture support"); gpg and libdpkg-perl, its other Recommends that root mode
+# can use, come too, so the next one missing does not fail CI.
 host_pkgs=(mmdebstrap arch-test gpg libdpkg-perl g++-aarch64-linux-gnu qemu-user-static
   binfmt-support ccache)
 missing=()
