@@ -233,13 +233,8 @@ int run(const std::vector<std::string>& args) {
   }
   daemon::PluginRegistries reg;
   daemon::register_builtin_plugins(reg);
-  outputs::PublisherDescriptor probe;
-  probe.type = "latency-probe";
-  probe.summary = "bench: records acquisition->fused delays";
-  probe.settings_markdown = [] { return std::string(); };
-  probe.create = [](const config::RawNode&, const config::Context&) {
-    return std::make_unique<LatencyProbe>();
-  };
+  auto probe = bench::probe_descriptor<LatencyProbe>("latency-probe",
+                                                     "bench: records acquisition->fused delays");
   probe.float32_samples =
       true;  // it reads no samples at all: a header ring when there is a history
   reg.publishers.push_back(probe);

@@ -319,14 +319,8 @@ int run(const std::vector<std::string>& args) {
 
   daemon::PluginRegistries reg;
   daemon::register_builtin_plugins(reg);
-  outputs::PublisherDescriptor pd;
-  pd.type = "soak-probe";
-  pd.summary = "bench: drift error per period, alarm rises";
-  pd.settings_markdown = [] { return std::string(); };
-  pd.create = [](const config::RawNode&, const config::Context&) {
-    return std::make_unique<bench::soak::Probe>();
-  };
-  reg.publishers.push_back(pd);
+  reg.publishers.push_back(bench::probe_descriptor<bench::soak::Probe>(
+      "soak-probe", "bench: drift error per period, alarm rises"));
 
   const bool own_dir = o.dir.empty();
   const fs::path dir =
