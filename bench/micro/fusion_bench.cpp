@@ -2,6 +2,7 @@
 // production. Items processed = high-rate samples; the paper's rates (fs2 = 25.6 kHz, r = 128)
 // and 1024-sample blocks (8 low-rate updates per block), as the daemon would call it.
 
+#include <bit>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -9,6 +10,7 @@
 #include <benchmark/benchmark.h>
 
 #include "vibfuse/fusion/channel.hpp"
+#include "vibfuse/fusion/quartz_aided.hpp"
 #include "vibfuse/fusion/stages.hpp"
 
 namespace vibfuse::fusion {
@@ -122,6 +124,25 @@ void stage2(benchmark::State& state, DenoiseMethod nm) {
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(kBlock));
 }
 
+/// One `noise: auto` retune of the band-limited denoiser (docs/fusion.md): the piezo noise
+/// doubles and halves on alternate iterations, so each one recomputes the periodic gains and,
+/// with a lag, the smoother's tables. Args: fs2 (Hz), ratio, lag (samples); 1 kHz band.
+void retune(benchmark::State& state) {
+  ChannelParams p;
+  p.fs2_hz = static_cast<double>(state.range(0));
+  p.ratio = static_cast<int>(state.range(1));
+  p.denoise.signal_bandwidth_hz = 1000.0;
+  p.denoise.measurement_var = 9e-4;
+  const std::int64_t lag = state.range(2);
+  auto d = detail::make_quartz_aided(p, 1e-4, lag,
+                                     std::bit_ceil(4 * static_cast<std::size_t>(lag) + 1024));
+  bool doubled = false;
+  for (auto _ : state) {
+    doubled = !doubled;
+    if (!d->retune(doubled ? 1.8e-3 : 9e-4, 1e-4)) state.SkipWithError("retune did not converge");
+  }
+}
+
 BENCHMARK_CAPTURE(stage1, faithful, DriftMethod::faithful);
 BENCHMARK_CAPTURE(stage1, local_poly, DriftMethod::local_poly);
 BENCHMARK_CAPTURE(stage1, complementary, DriftMethod::complementary);
@@ -135,6 +156,11 @@ BENCHMARK_CAPTURE(joint, causal, 0.0);
 BENCHMARK_CAPTURE(joint, lag_20ms, 0.02);
 BENCHMARK_CAPTURE(joint_band, causal, 0.0);
 BENCHMARK_CAPTURE(joint_band, lag_20ms, 0.02);
+BENCHMARK(retune)
+    ->Args({25600, 128, 0})
+    ->Args({25600, 128, 512})
+    ->Args({51200, 256, 1024})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace vibfuse::fusion

@@ -306,36 +306,55 @@ class QuartzAided final : public QuartzAidedDenoiser {
       if (innov_.size() != ring) innov_.assign(ring, 0.0);
       n_k_ = nk;
     }
+    // Per phase, what the recursion below needs of the prior: the innovation variances and the
+    // gains' directions. Only column 0 of a prior enters (the output is state 0), so these are
+    // computed once per phase instead of a covariance copy and update per (phase, lag) step,
+    // with the same arithmetic; with the product below about 3x faster in all (retune cost
+    // in docs/fusion.md).
+    std::vector<PhaseGain>& pg = phase_gain_;
+    if (pg.size() != ur) pg.assign(ur, PhaseGain{});  // construction; a retune keeps it
+    for (std::size_t j = 0; j < ur; ++j) {
+      Vec col = prior[j].col(0);
+      if (j == 0) {
+        pg[j].sq = col(0) + r1;
+        pg[j].kq = col / pg[j].sq;
+        pg[j].s_alone = col(0) + r2;
+        const double c00 = col(0);
+        col -= pg[j].kq * c00;  // column 0 of pk -= kq pk.row(0): the post-quartz prior
+      }
+      pg[j].sp = col(0) + r2;
+      pg[j].kp = col / pg[j].sp;
+    }
+    const Mat ft = f_.transpose();
     for (std::size_t pm = 0; pm < ur; ++pm) {
       Row c = prior[pm].row(0);
       var_sum += prior[pm](0, 0);  // each innovation takes c(0)^2 / S off it
       for (std::size_t i = 0; i <= last; ++i) {
         const bool in_lag = i <= l;
         const std::size_t pj = (pm + i) % ur;
-        Mat pk = prior[pj];
+        const PhaseGain& g_j = pg[pj];
         if (pj == 0) {
-          const double sq = pk(0, 0) + r1;
           if (i > 0 && in_lag) {
-            smooth_alone_[l - i] = c(0) / (pk(0, 0) + r2);
-            smooth_quartz_[l - i] = c(0) / sq;
+            smooth_alone_[l - i] = c(0) / g_j.s_alone;
+            smooth_quartz_[l - i] = c(0) / g_j.sq;
           }
-          const Vec kk = pk.col(0) / sq;
           const double c0 = c(0);
-          if (in_lag) var_sum -= c0 * c0 / sq;
-          c -= c0 * kk.transpose();
-          pk -= kk * pk.row(0);
+          if (in_lag) var_sum -= c0 * c0 / g_j.sq;
+          c -= c0 * g_j.kq.transpose();
         }
-        const double sp = pk(0, 0) + r2;
+        const double sp = g_j.sp;
         if (i > 0 && in_lag) smooth_piezo_[pj * l + (l - i)] = c(0) / sp;
-        const Vec kk = pk.col(0) / sp;
         const double c0 = c(0);
         if (in_lag) var_sum -= c0 * c0 / sp;
-        c -= c0 * kk.transpose();
+        c -= c0 * g_j.kp.transpose();
         if (blocks_) {
           if (i == 0) post_row_[pm] = c.transpose();
           if ((i + pm + 1) % ur == 0) end_rows_[pm * nk + (i + pm + 1) / ur - 1] = c.transpose();
         }
-        c = (c * f_.transpose()).eval();
+        // Coefficient-wise: Eigen would otherwise run this 1 x N by N x N product through its
+        // general GEMV kernel, 40 % of a retune (perf); equal to rounding.
+        const Row next = c.lazyProduct(ft);
+        c = next;
       }
     }
     model_error_var_lag_ = var_sum / static_cast<double>(ur);
@@ -467,6 +486,13 @@ class QuartzAided final : public QuartzAidedDenoiser {
   double e_quartz_ = 0.0;
   std::vector<double> inv_gain_;
   std::vector<Mat> prior_;  ///< lag > 0: the periodic prior per phase (smoother design)
+  /// lag > 0: per phase, the innovation variances (piezo sp; phase 0: quartz sq and piezo
+  /// without it s_alone) and gains (piezo kp; phase 0: quartz kq) of the smoother's design.
+  struct PhaseGain {
+    double sp = 0.0, sq = 0.0, s_alone = 0.0;
+    Vec kp = Vec::Zero(), kq = Vec::Zero();
+  };
+  std::vector<PhaseGain> phase_gain_;
   Vec kq_ = Vec::Zero(), k0_alone_ = Vec::Zero();
   Mat prior0_;
   double model_error_var_ = 0.0;
