@@ -26,7 +26,7 @@ endif()
 
 # One library target per component; the daemon is the composition root. Components are added in
 # dependency order, and only if present, so the tree builds at every step of its growth.
-foreach(component config fusion acquisition outputs daemon)
+foreach(component config series fusion acquisition outputs daemon)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()

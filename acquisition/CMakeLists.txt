@@ -8,7 +8,7 @@ file(GLOB acquisition_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 if(acquisition_sources)
   vibfuse_add_library(acquisition
     SOURCES ${acquisition_sources}
-    PUBLIC_DEPS vibfuse::config Boost::headers Threads::Threads
+    PUBLIC_DEPS vibfuse::config vibfuse::series Boost::headers Threads::Threads
     PRIVATE_DEPS spdlog::spdlog)
 endif()
 

@@ -1,7 +1,9 @@
 // StreamQueue: fixed pool, data ring and free ring (boost::lockfree::spsc_queue, wait-free).
+#include <algorithm>
 #include <stdexcept>
 
 #include "vibfuse/acquisition/block.hpp"
+#include "vibfuse/metrics/series.hpp"
 
 namespace vibfuse::acquisition {
 
@@ -60,6 +62,19 @@ void StreamQueue::recycle(SampleBlock* block) {
 
 std::size_t StreamQueue::fill() const {
   return data_.read_available();
+}
+
+void declare_series(metrics::SeriesTable& t, const StreamQueue& q) {
+  t.gauge("vibfuse_stream_queue_fill_ratio",
+          "Fill of the stream's ring to the fusion thread (0..1).", {}, [&q] {
+            return static_cast<double>(q.fill()) /
+                   static_cast<double>(std::max<std::size_t>(1, q.capacity()));
+          });
+  t.counter("vibfuse_stream_queue_overflows_total",
+            "Blocks dropped because the stream's ring was full.", {}, q.counters().dropped_full);
+  t.counter("vibfuse_stream_dropped_samples_total",
+            "Samples dropped before the fusion thread (ring full or no free block).", {},
+            q.counters().dropped_samples);
 }
 
 }  // namespace vibfuse::acquisition

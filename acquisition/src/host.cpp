@@ -108,4 +108,14 @@ std::optional<std::vector<std::string>> validate_source(const SourceDescriptor& 
   }
 }
 
+void declare_series(metrics::SeriesTable& t, const SourceHost& h) {
+  t.counter("vibfuse_source_restarts_total", "Source plugin restarts after a failure.", {},
+            h.supervisor().restarts);
+  t.counter("vibfuse_source_errors_total", "Recoverable source errors.", {}, h.counters().errors);
+  t.counter("vibfuse_source_bad_input_total", "Malformed input skipped.", {},
+            h.counters().bad_input);
+  t.gauge("vibfuse_source_connected", "1 while the device is connected.", {},
+          h.counters().connected);
+}
+
 }  // namespace vibfuse::acquisition

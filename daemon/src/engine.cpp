@@ -249,4 +249,54 @@ void Engine::fuse_high(EngineChannel& ch, const acquisition::SampleBlock& b) {
   bump(status_.blocks, 1);
 }
 
+void declare_series(metrics::SeriesTable& t, const ChannelStatus& s) {
+  using L = metrics::Labels;
+  const auto with = [](const char* k, const char* v) { return L{{k, v}}; };
+  t.gauge("vibfuse_channel_drift_meters_per_second_squared",
+          "Stage-1 drift estimate of the high-rate sensor.", {}, s.drift);
+  t.gauge("vibfuse_channel_drift_rate_meters_per_second_cubed",
+          "Time derivative of the drift estimate.", {}, s.drift_rate);
+  t.gauge("vibfuse_channel_innovation_rms_meters_per_second_squared",
+          "RMS of the stage-1 innovations (exponential window).", {}, s.innovation_rms);
+  const char* noise_help =
+      "White-noise density of each sensor estimated by the joint fusion from its innovations "
+      "over fusion.noise_window_s, (m/s^2)/sqrt(Hz), one-sided; NaN until the first window.";
+  t.gauge("vibfuse_channel_sensor_noise_density", noise_help, with("sensor", "piezo"),
+          s.noise_piezo);
+  t.gauge("vibfuse_channel_sensor_noise_density", noise_help, with("sensor", "quartz"),
+          s.noise_quartz);
+  t.gauge("vibfuse_channel_fused_rms_meters_per_second_squared",
+          "RMS of the fused signal over the last metrics window.", {}, s.fused_rms);
+  t.gauge("vibfuse_channel_fused_peak_meters_per_second_squared",
+          "Largest absolute fused value over the last metrics window.", {}, s.fused_peak);
+  t.gauge("vibfuse_channel_degraded",
+          "1 while the low-rate stream is missing and the last drift model is used.", {},
+          s.degraded);
+  const char* in_help = "Samples received by the channel, by stream role.";
+  t.counter("vibfuse_channel_samples_in_total", in_help, with("stream", "high"), s.high_in);
+  t.counter("vibfuse_channel_samples_in_total", in_help, with("stream", "low"), s.low_in);
+  t.counter("vibfuse_channel_samples_fused_total", "Fused samples output.", {}, s.fused);
+  const char* drop_help = "Samples lost by the channel, by reason.";
+  t.counter("vibfuse_channel_samples_dropped_total", drop_help, with("reason", "overlap"),
+            s.overlap);
+  t.counter("vibfuse_channel_samples_dropped_total", drop_help, with("reason", "non_finite"),
+            s.rejected);
+  t.counter("vibfuse_channel_samples_dropped_total", drop_help, with("reason", "unpaired_low"),
+            s.unpaired);
+  t.counter("vibfuse_channel_samples_dropped_total", drop_help, with("reason", "lag_gap"),
+            s.lag_lost);
+  const char* gaps_help = "Jumps in the sample indices, by stream role.";
+  t.counter("vibfuse_channel_gaps_total", gaps_help, with("stream", "high"), s.high_gaps);
+  t.counter("vibfuse_channel_gaps_total", gaps_help, with("stream", "low"), s.low_gaps);
+  const char* gap_samples_help = "Samples missing in those jumps, by stream role.";
+  t.counter("vibfuse_channel_gap_samples_total", gap_samples_help, with("stream", "high"),
+            s.high_gap_samples);
+  t.counter("vibfuse_channel_gap_samples_total", gap_samples_help, with("stream", "low"),
+            s.low_gap_samples);
+  t.counter("vibfuse_channel_low_updates_total",
+            "Stage-1 updates applied (paired low-rate samples).", {}, s.low_updates);
+  t.counter("vibfuse_channel_degraded_events_total", "Transitions into degraded mode.", {},
+            s.degraded_events);
+}
+
 }  // namespace vibfuse::daemon

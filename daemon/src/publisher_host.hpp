@@ -15,6 +15,7 @@
 #include "vibfuse/acquisition/supervise.hpp"
 #include "vibfuse/daemon/config.hpp"
 #include "vibfuse/daemon/engine.hpp"
+#include "vibfuse/metrics/series.hpp"
 #include "vibfuse/web/mount.hpp"
 
 namespace vibfuse::daemon {
@@ -126,5 +127,24 @@ class PublisherHost {
   acquisition::SupervisorCounters supervisor_;
   std::jthread thread_;
 };
+
+/// Series a publisher host declares (docs/metrics.md, "Publishers"); the exporter binding adds
+/// the labels `publisher` and `type`. `h` must outlive the table's binding. A publisher's own
+/// families (recorder, monitoring, ...) are registered by the publisher itself
+/// (PublisherContext::registry).
+inline constexpr std::size_t kPublisherHostSeries = 5;
+inline void declare_series(metrics::SeriesTable& t, const PublisherHost& h) {
+  t.counter("vibfuse_publisher_blocks_total", "Fused blocks handed over.", {},
+            [&h] { return static_cast<double>(h.ring().pushed()); });
+  t.counter("vibfuse_publisher_dropped_blocks_total",
+            "Fused blocks dropped because the publisher's ring was full (or, for a header-only "
+            "ring, the shared history no longer held their samples).",
+            {}, [&h] { return static_cast<double>(h.ring().dropped()); });
+  t.counter("vibfuse_publisher_restarts_total", "Publisher restarts.", {}, h.supervisor().restarts);
+  t.counter("vibfuse_publisher_errors_total", "Recoverable publisher errors.", {},
+            [&h] { return static_cast<double>(h.errors()); });
+  t.gauge("vibfuse_publisher_queue_fill_ratio", "Fill of the publisher's ring (0..1).", {},
+          [&h] { return static_cast<double>(h.ring().fill()); });
+}
 
 }  // namespace vibfuse::daemon

@@ -16,7 +16,7 @@
 #include "vibfuse/acquisition/source.hpp"
 #include "vibfuse/can/plugin.hpp"
 #include "vibfuse/config/schema.hpp"
-#include "vibfuse/metrics/source_metrics.hpp"
+#include "vibfuse/metrics/series_exporter.hpp"
 
 namespace vibfuse::acquisition {
 namespace {
@@ -35,12 +35,12 @@ std::string line_with(const std::string& text, const std::string& prefix) {
   return {};
 }
 
-TEST(SourceMetricsExporter, ExportsNewSeriesWithTheSourceLabelAndFollowsTheCells) {
+TEST(SeriesExporter, ExportsNewSeriesWithTheSourceLabelAndFollowsTheCells) {
   auto reg = std::make_shared<prometheus::Registry>();
-  metrics::SourceMetricsExporter ex(*reg);
+  metrics::SeriesExporter ex(*reg);
   SourceMetrics a, b;
-  ex.bind("dev-a", a);
-  ex.bind("dev-b", b);
+  ex.bind(a, {{"source", "dev-a"}});
+  ex.bind(b, {{"source", "dev-b"}});
   ex.update();
   EXPECT_EQ(line_with(scrape(*reg), "vibfuse_source_y"), "");  // nothing declared yet
   MetricCell& ca = a.counter("vibfuse_source_y_total", "y", {{"code", "2"}});
@@ -79,12 +79,12 @@ TEST(SourceMetricsExporter, ExportsNewSeriesWithTheSourceLabelAndFollowsTheCells
   EXPECT_EQ(ex.rejected(), 0U);
 }
 
-TEST(SourceMetricsExporter, NameClashWithAnotherTypeIsRejectedNotThrown) {
+TEST(SeriesExporter, NameClashWithAnotherTypeIsRejectedNotThrown) {
   auto reg = std::make_shared<prometheus::Registry>();
   prometheus::BuildGauge().Name("vibfuse_source_z_total").Help("a gauge").Register(*reg);
-  metrics::SourceMetricsExporter ex(*reg);
+  metrics::SeriesExporter ex(*reg);
   SourceMetrics a;
-  ex.bind("dev", a);
+  ex.bind(a, {{"source", "dev"}});
   a.counter("vibfuse_source_z_total", "counter").add();
   a.gauge("vibfuse_source_fine", "fine").set(2);
   ex.update();
@@ -142,14 +142,14 @@ void declare_from(const SourceDescriptor& d, const std::string& yaml, SourceMetr
   ASSERT_GT(table.size(), 0U) << d.type << " declared nothing";
 }
 
-TEST(SourceMetricsExporter, PromtoolFindsNothingToLintInEveryPluginsSeries) {
+TEST(SeriesExporter, PromtoolFindsNothingToLintInEveryPluginsSeries) {
   const char* promtool = "/usr/bin/promtool";
   if (access(promtool, X_OK) != 0) {
     // tools/install-deps.sh test installs it; a developer machine may not have it.
     GTEST_SKIP() << "promtool not installed (Debian package prometheus)";
   }
   auto reg = std::make_shared<prometheus::Registry>();
-  metrics::SourceMetricsExporter ex(*reg);
+  metrics::SeriesExporter ex(*reg);
   // The series the real plugins declare (a refused Modbus port, a missing CAN interface, a
   // one-line candump log: no peer needed), each as two sources sharing the families.
   const std::string log = ::testing::TempDir() + "/lint.log";
@@ -168,7 +168,7 @@ streams:
                        const std::string& name) {
     tables.push_back(std::make_unique<SourceMetrics>());
     declare_from(d, yaml, *tables.back());
-    ex.bind(name, *tables.back());
+    ex.bind(*tables.back(), {{"source", name}});
   };
   for (const char* name : {"daq1", "daq2"}) add(modbus_source_descriptor(), modbus, name);
   for (const char* name : {"can1", "can2"}) {
@@ -177,7 +177,7 @@ streams:
   add(can::candump_source_descriptor(), "file: " + log + "\nspeed: 0\n" + can, "replay");
   // And a synthetic table with every kind of value.
   SourceMetrics synthetic;
-  ex.bind("dev", synthetic);
+  ex.bind(synthetic, {{"source", "dev"}});
   synthetic.counter("vibfuse_source_lint_exceptions_total", "Exceptions.", {{"code", "2"}}).add();
   synthetic.gauge("vibfuse_source_lint_level", "A level.").set(-0.5);
   declare_connection_state(synthetic, {{"device", "127.0.0.1:502"}});

@@ -57,7 +57,7 @@ TEST(SourceMetrics, InvalidDeclarationsThrowWithTheName) {
       f();
       ADD_FAILURE() << "no exception for " << what;
     } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find("plugin metric"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("metric '"), std::string::npos) << e.what();
     }
   };
   throws([&] { t.counter("vibfuse_source_x", "h"); }, "counter without _total");

@@ -3,7 +3,7 @@ if(NOT TARGET vibfuse::engine)
 endif()
 vibfuse_add_test(daemon_tests
   SOURCES config_test.cpp engine_test.cpp delay_test.cpp reload_test.cpp tacho_test.cpp
-          process_link_test.cpp fused_ring_test.cpp
+          process_link_test.cpp fused_ring_test.cpp series_test.cpp
   DEPS vibfuse::engine
   LABELS daemon)
 target_compile_definitions(daemon_tests PRIVATE

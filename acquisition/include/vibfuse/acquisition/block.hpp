@@ -12,6 +12,12 @@
 
 #include "vibfuse/acquisition/doorbell.hpp"
 
+// Declared in vibfuse/metrics/series.hpp; forward-declared so that this header stays usable by
+// can_core, which includes it without linking vibfuse::acquisition.
+namespace vibfuse::metrics {
+class SeriesTable;
+}
+
 namespace vibfuse::acquisition {
 
 /// Samples per block at most. 512 samples is 20 ms at 25.6 kHz: small enough for latency, big
@@ -102,5 +108,10 @@ class StreamQueue {
   std::atomic<std::size_t> slot_{0};
   QueueCounters counters_;
 };
+
+/// Series a stream queue declares (docs/metrics.md, "Streams"): its fill ratio and what it
+/// dropped; the exporter binding adds the label `stream`. `q` must outlive the table's binding.
+inline constexpr std::size_t kStreamQueueSeries = 3;
+void declare_series(metrics::SeriesTable& t, const StreamQueue& q);
 
 }  // namespace vibfuse::acquisition

@@ -80,6 +80,12 @@ class SourceHost {
   std::jthread thread_;
 };
 
+/// Series a source host declares besides its plugin's (docs/metrics.md, "Sources"): restarts,
+/// errors, malformed input and the connected flag; the exporter binding adds the label `source`.
+/// `h` must outlive the table's binding.
+inline constexpr std::size_t kSourceHostSeries = 4;
+void declare_series(metrics::SeriesTable& t, const SourceHost& h);
+
 /// Config-check entry point: validates `settings` against the plugin type (every error goes to
 /// ctx.diag) and returns the stream names the instance would produce, or nullopt on error.
 /// Builds (and destroys) an instance, which opens no device: plugins connect in run().

@@ -16,6 +16,7 @@
 
 #include "vibfuse/acquisition/block.hpp"
 #include "vibfuse/config/schema.hpp"
+#include "vibfuse/metrics/series.hpp"
 
 namespace vibfuse::acquisition {
 
@@ -111,110 +112,25 @@ struct SourceCounters {
 
 // ---- Plugin metrics: labelled series a plugin declares, exported by the daemon ----------------
 // The acquisition side knows nothing of Prometheus: a plugin declares series (name, help, labels)
-// in its host's SourceMetrics table and writes atomics; the metrics publisher reads the table at
-// scrape time and adds the `source` label. The table belongs to the host and outlives every
-// plugin instance, so counters keep growing across plugin restarts.
+// in its host's SourceMetrics table (the one metrics mechanism, vibfuse/metrics/series.hpp) and
+// writes their cells; the daemon's exporter reads the table at scrape time and adds the `source`
+// label. The table belongs to the host and outlives every plugin instance, so counters keep
+// growing across plugin restarts. The names below are the plugin-facing names of series.hpp's
+// types.
 
-/// Kind of a plugin series: a counter only grows (its name ends in `_total`), a gauge is a level,
-/// a state set is one gauge per state of an enumeration (label `state`), exactly one reading 1.
-enum class MetricType : std::uint8_t { counter, gauge, state_set };
+using MetricType = metrics::MetricType;
+using MetricLabels = metrics::Labels;
+using MetricCell = metrics::MetricCell;
+using MetricSeries = metrics::Series;
+using CounterMirror = metrics::CounterMirror;
 
-/// Label name/value pairs of one series, besides `source` (which the exporter adds).
-using MetricLabels = std::vector<std::pair<std::string, std::string>>;
-
-/// The value of one plugin series. Thread-safety: one writer (the plugin thread), any number of
-/// readers; relaxed atomics, no locks, no allocation.
-class MetricCell {
- public:
-  /// Counters: adds `n` (single writer, so a load and a store, no locked read-modify-write).
-  void add(double n = 1.0) {
-    value_.store(value_.load(std::memory_order_relaxed) + n, std::memory_order_relaxed);
-  }
-  /// Gauges: the level; state sets: the index of the current state.
-  void set(double v) { value_.store(v, std::memory_order_relaxed); }
-  [[nodiscard]] double value() const { return value_.load(std::memory_order_relaxed); }
-
- private:
-  static_assert(std::atomic<double>::is_always_lock_free);
-  std::atomic<double> value_{0.0};
-};
-
-/// One declared series. Immutable once published in a SourceMetrics table, except its cell.
-struct MetricSeries {
-  std::string name;  ///< full Prometheus name, e.g. vibfuse_source_modbus_exceptions_total
-  std::string help;
-  MetricType type = MetricType::gauge;
-  MetricLabels labels;
-  std::vector<std::string> states;  ///< state sets: the values of the `state` label
-  MetricCell cell;
-};
-
-/// A plugin's labelled series, declared by the plugin thread and read by the metrics thread.
-/// Declaration appends to a preallocated array and publishes the new length with a release store,
-/// so a reader that loads size() (acquire) sees complete, immutable entries below it: no locks
-/// anywhere. Declaring a series that exists (same name and labels, as a restarted plugin does)
-/// returns the existing cell. Thread-safety: declare (counter/gauge/state_set) from one thread at
-/// a time (the host's plugin thread); size()/at()/overflow() and the cells from any thread.
-class SourceMetrics {
+/// A source host's table of its plugin's series: a SeriesTable of kCapacity series in which the
+/// label `source` is reserved (the exporter adds it). Thread-safety: as SeriesTable (declared
+/// from the host's plugin thread).
+class SourceMetrics : public metrics::SeriesTable {
  public:
   static constexpr std::size_t kCapacity = 512;  ///< series per source
-  SourceMetrics();
-  SourceMetrics(const SourceMetrics&) = delete;
-  SourceMetrics& operator=(const SourceMetrics&) = delete;
-
-  /// Declares a counter; `name` must be a valid metric name ending in `_total`. Throws
-  /// std::invalid_argument for an invalid name or label, or a name declared with another type.
-  MetricCell& counter(std::string_view name, std::string_view help, MetricLabels labels = {});
-  /// Declares a gauge (same rules, without the `_total` requirement).
-  MetricCell& gauge(std::string_view name, std::string_view help, MetricLabels labels = {});
-  /// Declares a state set: the cell holds the index into `states` (initially `initial`).
-  MetricCell& state_set(std::string_view name, std::string_view help, MetricLabels labels,
-                        std::vector<std::string> states, std::size_t initial = 0);
-
-  /// Series published so far (acquire). Entries [0, size()) never change except their cells.
-  [[nodiscard]] std::size_t size() const { return size_.load(std::memory_order_acquire); }
-  [[nodiscard]] const MetricSeries& at(std::size_t i) const { return slots_[i]; }
-  /// The first published series named `name` whose labels include every pair of `labels`, or
-  /// nullptr. Any thread.
-  [[nodiscard]] const MetricSeries* find(std::string_view name,
-                                         const MetricLabels& labels = {}) const;
-  /// Declarations refused because the table was full (they got a cell that is not exported).
-  [[nodiscard]] std::uint64_t overflow() const { return overflow_.load(std::memory_order_relaxed); }
-
- private:
-  MetricCell& declare(std::string_view name, std::string_view help, MetricType type,
-                      MetricLabels labels, std::vector<std::string> states);
-
-  std::unique_ptr<MetricSeries[]> slots_;
-  std::atomic<std::size_t> size_{0};
-  std::atomic<std::uint64_t> overflow_{0};
-  MetricCell scratch_;  ///< handed out on overflow, never exported
-};
-
-/// Copies the growth of counters that restart at zero with each plugin instance (a plugin's own
-/// atomics) into the host's persistent cells. Thread-safety: the plugin thread only.
-class CounterMirror {
- public:
-  /// Mirrors `from` (an atomic that outlives this mirror) into `to`.
-  void link(const std::atomic<std::uint64_t>& from, MetricCell& to) {
-    links_.push_back({&from, &to, from.load(std::memory_order_relaxed)});
-  }
-  /// Adds what each linked counter grew by since the last sync (cheap: relaxed loads and stores).
-  void sync() {
-    for (auto& l : links_) {
-      const std::uint64_t v = l.from->load(std::memory_order_relaxed);
-      if (v != l.last) l.to->add(static_cast<double>(v - l.last));
-      l.last = v;
-    }
-  }
-
- private:
-  struct Link {
-    const std::atomic<std::uint64_t>* from;
-    MetricCell* to;
-    std::uint64_t last;
-  };
-  std::vector<Link> links_;
+  SourceMetrics() : SeriesTable(kCapacity, {"source"}) {}
 };
 
 /// States of the standard `vibfuse_source_connection_state` series, in cell order (the `state`

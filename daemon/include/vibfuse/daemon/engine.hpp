@@ -23,6 +23,7 @@
 #include "vibfuse/daemon/tacho_link.hpp"
 #include "vibfuse/fusion/channel.hpp"
 #include "vibfuse/fusion/channel_input.hpp"
+#include "vibfuse/metrics/series.hpp"
 #include "vibfuse/outputs/publisher.hpp"
 
 namespace vibfuse::daemon {
@@ -55,6 +56,12 @@ struct ChannelStatus {
   std::atomic<std::uint64_t> degraded_events{0};
   std::atomic<int> degraded{0};
 };
+
+/// Series a channel declares over its ChannelStatus (docs/metrics.md, "Channels"); the exporter
+/// binding adds the labels `channel` and the channel's static labels. `s` must outlive the
+/// table's binding.
+inline constexpr std::size_t kChannelSeries = 21;
+void declare_series(metrics::SeriesTable& t, const ChannelStatus& s);
 
 /// The filter state of one channel: what a reload keeps when the channel's settings did not
 /// change. Owned by one thread at a time (the fusion thread while running).
