@@ -1,11 +1,11 @@
 #pragma once
-// The daemon's binding of its pipeline's declared series to the metrics registry: every channel,
-// stream queue, source host (and its plugin) and publisher host declares its series in a
-// metrics::SeriesTable (declare_series next to each component), and one SeriesExporter exports
-// them (docs/metrics.md, "How a component declares its series"). Kept here is only what is not a
-// per-object atomic: the fusion loop's histogram, delay and heartbeat (one engine at a time, with
-// the heartbeat kept monotonic across engines), reload results and build info; and the tacho
-// series (tacho_metrics.hpp). Private to daemon/src.
+// The daemon's binding of its pipeline's declared series to the metrics registry: every channel
+// (and its tacho), stream queue, source host (and its plugin) and publisher host declares its
+// series in a metrics::SeriesTable (declare_series next to each component), and one SeriesExporter
+// exports them (docs/metrics.md, "How a component declares its series"). Kept here is only what is
+// not a per-object atomic: the fusion loop's histogram, delay and heartbeat (one engine at a time,
+// with the heartbeat kept monotonic across engines), reload results and build info. The tacho
+// series are declared in tacho_metrics.hpp. Private to daemon/src.
 
 #include <prometheus/counter.h>
 #include <prometheus/family.h>
@@ -46,6 +46,7 @@ class MetricsBridge {
         loops_(counter("vibfuse_fusion_loops_total", "Passes of the fusion loop (heartbeat).")),
         reloads_(counter("vibfuse_config_reloads_total", "Configuration reloads, by result.")),
         build_info_(gauge("vibfuse_build_info", "Build information; the value is always 1.")) {
+    gauge("vibfuse_shaft_speed_hz", kShaftSpeedHelp);  // first, so its help is the tacho's
     build_info_.Add({{"version", version()}}).Set(1);
     hist_ = &loop_time_.Add(
         {}, prometheus::Histogram::BucketBoundaries(EngineStatus::kBucketBounds.begin(),
@@ -64,13 +65,13 @@ class MetricsBridge {
     series_.clear();  // before the tables (and the objects they read) go away
     tables_.clear();
     statuses_.clear();
-    tacho_.clear();
+    tacho_streams_.clear();
     for (const auto& ec : engine.channels()) {
       Labels l = ec.info.labels;
       l["channel"] = ec.info.name;
       statuses_.push_back(ec.status);  // the engine may go before the next bind
       declare(kChannelSeries, l, [&](metrics::SeriesTable& t) { declare_series(t, *ec.status); });
-      if (ec.tacho) tacho_.bind(*ec.tacho, l);
+      if (ec.tacho) bind_tacho(*ec.tacho, l);
     }
     for (std::size_t i = 0; i < cfg.streams.size() && i < queues.size(); ++i) {
       declare(acquisition::kStreamQueueSeries, {{"stream", cfg.streams[i].name}},
@@ -89,7 +90,6 @@ class MetricsBridge {
   }
 
   void update(const Engine& engine) {
-    tacho_.update();
     series_.update();
     // Histogram: feed the bucket increments since the last update.
     const EngineStatus& es = engine.status();
@@ -126,6 +126,18 @@ class MetricsBridge {
     series_.bind(*t, labels);
     tables_.push_back(std::move(t));
   }
+  /// A channel's tacho series, and its pulse stream's once however many channels share it.
+  void bind_tacho(const TachoLink& link, const Labels& channel_labels) {
+    const std::shared_ptr<TachoStatus>& st = link.status();
+    declare(kTachoChannelSeries, channel_labels,
+            [&](metrics::SeriesTable& t) { declare_channel_series(t, st); });
+    for (const auto& s : tacho_streams_) {
+      if (s == st) return;
+    }
+    tacho_streams_.push_back(st);
+    declare(kTachoStreamSeries, {{"stream", link.stream()}},
+            [&](metrics::SeriesTable& t) { declare_stream_series(t, *st); });
+  }
   prometheus::Family<prometheus::Gauge>& gauge(const char* name, const char* help) {
     return prometheus::BuildGauge().Name(name).Help(help).Register(reg_);
   }
@@ -140,12 +152,12 @@ class MetricsBridge {
   prometheus::Family<prometheus::Counter>& loops_;
   prometheus::Family<prometheus::Counter>& reloads_;
   prometheus::Family<prometheus::Gauge>& build_info_;
-  TachoMetrics tacho_{reg_};
   prometheus::Histogram* hist_ = nullptr;
   std::vector<std::uint64_t> last_buckets_;
   double last_sum_ = 0.0;
   double loops_base_ = 0.0;
-  std::vector<std::shared_ptr<ChannelStatus>> statuses_;  ///< what the channel tables read
+  std::vector<std::shared_ptr<ChannelStatus>> statuses_;     ///< what the channel tables read
+  std::vector<std::shared_ptr<TachoStatus>> tacho_streams_;  ///< what the stream tables read
   std::vector<std::unique_ptr<metrics::SeriesTable>> tables_;
   metrics::SeriesExporter series_{reg_};  ///< last member: cleared before the tables go
 };

@@ -1,59 +1,32 @@
 #pragma once
 // The tacho series of the daemon's /metrics (docs/orders.md): per channel the tacho speed
 // (`vibfuse_shaft_speed_hz{source="tacho"}`, never NaN) and state, per pulse stream the pulse
-// counters. Part of the MetricsBridge (daemon.cpp), kept here so the tacho code stays in one place.
+// counters, declared over a TachoStatus in metrics::SeriesTables (docs/metrics.md, "How a
+// component declares its series") that the MetricsBridge binds. Kept here so the tacho code stays
+// in one place.
 
-#include <prometheus/counter.h>
-#include <prometheus/family.h>
-#include <prometheus/gauge.h>
-#include <prometheus/registry.h>
-
-#include <atomic>
-#include <functional>
-#include <map>
 #include <memory>
-#include <string>
-#include <utility>
-#include <vector>
 
 #include "vibfuse/daemon/tacho_link.hpp"
+#include "vibfuse/metrics/series.hpp"
 
 namespace vibfuse::daemon {
 
-/// Turns TachoStatus atomics into series. Thread-safety: the controlling (main) thread only, like
-/// the MetricsBridge; prometheus-cpp handles concurrent scrapes.
-class TachoMetrics {
- public:
-  explicit TachoMetrics(prometheus::Registry& r);
-  /// Removes every series bound so far (before a rebind to a new pipeline).
-  void clear();
-  /// The series of a channel (labels: `channel` and its static labels) on tacho `link`; the
-  /// stream's counters once per link.
-  void bind(const TachoLink& link, const std::map<std::string, std::string>& channel_labels);
-  /// Copies the atomics into the series.
-  void update();
+/// Help of `vibfuse_shaft_speed_hz`, a family the monitoring publisher adds its own series to
+/// (alarms publisher.cpp): the MetricsBridge registers it first with this help, as before the
+/// series were declared, so the help does not depend on which side registers first.
+inline constexpr const char* kShaftSpeedHelp =
+    "Shaft speed: source=tacho from the channel's pulse stream (0 unless its tacho state is ok); "
+    "see docs/orders.md";
 
- private:
-  struct Channel {
-    std::shared_ptr<TachoStatus> status;
-    prometheus::Gauge *speed, *ok, *acquiring, *lost;
-  };
-  struct Stream {
-    std::shared_ptr<TachoStatus> status;
-    std::vector<std::pair<const std::atomic<std::uint64_t>*, prometheus::Counter*>> counters;
-  };
-  template <class M>
-  M& add(prometheus::Family<M>& f, const prometheus::Labels& l) {
-    M& m = f.Add(l);
-    removers_.push_back([&f, &m]() { f.Remove(&m); });
-    return m;
-  }
+/// Series of a channel on a tacho: speed and state (the binding adds the channel's labels). The
+/// getters hold `st`.
+inline constexpr std::size_t kTachoChannelSeries = 4;
+void declare_channel_series(metrics::SeriesTable& t, const std::shared_ptr<TachoStatus>& st);
 
-  prometheus::Family<prometheus::Gauge>&speed_, &state_;
-  prometheus::Family<prometheus::Counter>&pulses_, &lost_;
-  std::vector<Channel> channels_;
-  std::vector<Stream> streams_;
-  std::vector<std::function<void()>> removers_;
-};
+/// Series of a tacho's pulse stream, once per stream however many channels share it (the binding
+/// adds `stream`). `st` must outlive the table's binding.
+inline constexpr std::size_t kTachoStreamSeries = 9;
+void declare_stream_series(metrics::SeriesTable& t, const TachoStatus& st);
 
 }  // namespace vibfuse::daemon
