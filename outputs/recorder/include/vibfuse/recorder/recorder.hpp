@@ -113,6 +113,12 @@ class Recorder {
   struct Metrics;
   void open_recording(Channel& c, const outputs::FusedBlock& b);
   void close_recording(Channel& c);
+  /// The block's part in the continuous recording (rotation, a gap or the degraded state end
+  /// the file).
+  void record_block(Channel& c, const outputs::FusedBlock& b, bool gap);
+  /// The block's part in event capture: a running capture continues, a pending trigger or the
+  /// threshold starts one, the rest feeds the pre-trigger look-back.
+  void capture_block(Channel& c, const outputs::FusedBlock& b, bool gap);
   /// Opens the capture and writes its pre-trigger part; false when the file cannot be created.
   bool start_event(Channel& c, std::int64_t trigger_index, std::int64_t position,
                    std::int64_t trigger_time_ns, TriggerReason why);
