@@ -1,7 +1,7 @@
 #pragma once
-// The inside of indicators::Workspace, for engine.cpp: one Eigen FFT object (kissfft keeps its
-// plans and twiddles per size in it), work buffers grown to the largest engine's needs, and
-// constant tables cached by what they depend on.
+// The inside of indicators::Workspace, for the engine's sources: one Eigen FFT object (kissfft
+// keeps its plans and twiddles per size in it), work buffers grown to the largest engine's needs,
+// and constant tables cached by what they depend on.
 
 // Eigen's FFT module with its default kissfft backend: header-only, MPL2 like the rest of Eigen,
 // mixed-radix (any size with small factors), no FFTW (GPL) to license.

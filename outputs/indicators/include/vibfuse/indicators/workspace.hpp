@@ -19,7 +19,7 @@ class Workspace {
   Workspace& operator=(const Workspace&) = delete;
 
   struct Impl;
-  /// For the engines (engine.cpp); opaque to everyone else.
+  /// For the engines (outputs/indicators/src); opaque to everyone else.
   [[nodiscard]] Impl& impl() { return *impl_; }
 
  private:
