@@ -57,6 +57,7 @@ class SmallDisk final : public FileOps {
   int ftruncate(int fd, off_t len) override { return ::ftruncate(fd, len); }
   int close(int fd) override { return ::close(fd); }
   int unlink(const char* p) override { return ::unlink(p); }
+  int rename(const char* from, const char* to) override { return ::rename(from, to); }
 
  private:
   /// Bytes of [at, at + n) that fit: rewriting inside the file is free, growth needs space.
@@ -110,6 +111,14 @@ class DiskFull : public testing::Test {
   void SetUp() override { dir_ = fresh_test_dir("vibfuse-disk-"); }
   void TearDown() override { fs::remove_all(dir_); }
 
+  /// Event captures only, 0.1 s before and 0.5 s after the trigger at 1 kHz: longer than a
+  /// block, so a capture spans several writes.
+  RecorderSettings capture_settings() const {
+    auto s = settings();
+    s.continuous = false;
+    s.event_post_s = 0.5;
+    return s;
+  }
   RecorderSettings settings() const {
     RecorderSettings s;
     s.dir = dir_.string();
@@ -164,6 +173,23 @@ void feed(Recorder& r, std::int64_t* next, int blocks, std::chrono::microseconds
     r.tick();
     std::this_thread::sleep_for(pause);
   }
+}
+
+/// A manual trigger of channel `ch` at its next sample.
+outputs::Event manual_trigger(std::uint32_t ch) {
+  outputs::Event e;
+  e.kind = outputs::EventKind::kManual;
+  e.channel = ch;
+  e.sample_index = -1;
+  return e;
+}
+
+/// Fills the 0.1 s pre-trigger ring, triggers channel 0 and feeds the block the capture starts
+/// in (its pre-trigger part and first post-trigger samples are written).
+void start_capture(Recorder& r, std::int64_t* next) {
+  feed(r, next, 4, std::chrono::microseconds(0));
+  r.on_event(manual_trigger(0));
+  feed(r, next, 1, std::chrono::microseconds(0));
 }
 
 }  // namespace
@@ -242,12 +268,7 @@ TEST_F(DiskFull, AFullDiskLeavesNoFileBehind) {
   std::int64_t next[2] = {0, 0};
   Recorder r(s, chans_, &reg, &disk);
   feed(r, next, 100, std::chrono::microseconds(1000));
-  // A manual trigger is tried too.
-  outputs::Event e;
-  e.kind = outputs::EventKind::kManual;
-  e.channel = 1;
-  e.sample_index = -1;
-  r.on_event(e);
+  r.on_event(manual_trigger(1));  // a manual trigger is tried too
   feed(r, next, 100, std::chrono::microseconds(1000));
   r.close();
   EXPECT_TRUE(wavs().empty());
@@ -261,20 +282,11 @@ TEST_F(DiskFull, AFullDiskLeavesNoFileBehind) {
 // A capture that runs into the full disk is removed, not left short; one that starts after the
 // disk has room again is whole, with its sidecar.
 TEST_F(DiskFull, ACaptureThatCannotBeCompletedIsRemoved) {
-  auto s = settings();
-  s.continuous = false;
-  s.event_post_s = 0.5;  // longer than a block, so the capture spans several writes
   SmallDisk disk(dir_, 1ULL << 30);
   prometheus::Registry reg;
   std::int64_t next[2] = {0, 0};
-  Recorder r(s, chans_, &reg, &disk);
-  feed(r, next, 4, std::chrono::microseconds(0));  // fill the 0.1 s pre-trigger ring
-  outputs::Event e;
-  e.kind = outputs::EventKind::kManual;
-  e.channel = 0;
-  e.sample_index = -1;
-  r.on_event(e);
-  feed(r, next, 1, std::chrono::microseconds(0));  // starts: pre-trigger part written
+  Recorder r(capture_settings(), chans_, &reg, &disk);
+  start_capture(r, next);
   ASSERT_EQ(wavs().size(), 1U);
   disk.set_capacity(disk.used());  // full before the post-trigger part
   feed(r, next, 1, std::chrono::microseconds(0));
@@ -284,7 +296,7 @@ TEST_F(DiskFull, ACaptureThatCannotBeCompletedIsRemoved) {
 
   disk.set_capacity(1ULL << 30);
   std::this_thread::sleep_for(std::chrono::milliseconds(30));  // past retry_min_s
-  r.on_event(e);
+  r.on_event(manual_trigger(0));
   feed(r, next, 4, std::chrono::microseconds(0));
   r.close();
   const auto files = wavs();
@@ -292,6 +304,55 @@ TEST_F(DiskFull, ACaptureThatCannotBeCompletedIsRemoved) {
   EXPECT_EQ(soxi_samples(files[0]), 600);  // 0.1 s before and 0.5 s after at 1 kHz
   EXPECT_TRUE(fs::exists(sidecar_path(files[0].string())));
   EXPECT_FALSE(r.degraded());
+}
+
+// The disk fills while a finished capture's sidecar is written: the sidecar goes through the
+// same file operations as the WAV files, so the error is counted by reason and recording pauses
+// as after a failed WAV write; what the disk let through of the sidecar (its temporary file) is
+// removed, the whole capture stays. Once space returns, the next capture has its sidecar.
+TEST_F(DiskFull, AFullDiskDuringASidecarIsCountedAndLeavesNoPartialFile) {
+  SmallDisk disk(dir_, 1ULL << 30);
+  prometheus::Registry reg;
+  std::int64_t next[2] = {0, 0};
+  Recorder r(capture_settings(), chans_, &reg, &disk);
+  start_capture(r, next);
+  const auto first = wavs();
+  ASSERT_EQ(first.size(), 1U);
+  // Room for the rest of the capture's 600 samples and 10 bytes of its sidecar.
+  const std::uint64_t rest = kWavHeaderBytes + 600 * 4 - fs::file_size(first[0]);
+  disk.set_capacity(disk.used() + rest + 10);
+  feed(r, next, 1, std::chrono::microseconds(0));  // completes the capture, then its sidecar
+  EXPECT_EQ(r.stats().events_written, 1U);
+  EXPECT_EQ(r.stats().sidecars_written, 0U);
+  EXPECT_EQ(r.stats().write_errors, 1U);
+  EXPECT_EQ(r.stats().no_space_errors, 1U);
+  EXPECT_EQ(metric(reg, "vibfuse_recorder_write_errors_total", "reason", "no_space"), 1.0);
+  EXPECT_TRUE(r.degraded());
+  EXPECT_EQ(metric(reg, "vibfuse_recorder_degraded"), 1.0);
+  // Neither a sidecar nor its temporary file: the whole capture is the only file left.
+  std::vector<fs::path> left;
+  for (const auto& f : fs::directory_iterator(dir_ / "events")) left.push_back(f.path());
+  ASSERT_EQ(left.size(), 1U);
+  EXPECT_EQ(left[0], first[0]);
+  EXPECT_EQ(soxi_samples(first[0]), 600);
+
+  disk.set_capacity(1ULL << 30);
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));  // past retry_min_s
+  r.on_event(manual_trigger(0));
+  feed(r, next, 4, std::chrono::microseconds(0));
+  r.close();
+  EXPECT_FALSE(r.degraded());
+  EXPECT_EQ(r.stats().recoveries, 1U);
+  EXPECT_EQ(r.stats().events_written, 2U);
+  EXPECT_EQ(r.stats().sidecars_written, 1U);
+  EXPECT_EQ(r.stats().write_errors, 1U);
+  const auto files = wavs();
+  ASSERT_EQ(files.size(), 2U);
+  const fs::path second = files[0] == first[0] ? files[1] : files[0];
+  EXPECT_EQ(soxi_samples(second), 600);
+  EXPECT_TRUE(fs::exists(sidecar_path(second.string())));
+  EXPECT_FALSE(fs::exists(sidecar_path(first[0].string())));
+  EXPECT_FALSE(fs::exists(sidecar_path(second.string()) + ".tmp"));
 }
 
 // Each errno of a failing disk is its own reason.

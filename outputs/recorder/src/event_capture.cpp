@@ -163,7 +163,7 @@ void Recorder::finish_event(Channel& c) {
   c.post_left = 0;
   ++stats_.events_written;
   std::string err;
-  const bool side_ok = write_sidecar(path, c.side, err);
+  const bool side_ok = write_sidecar(path, c.side, err, ops_ != nullptr ? *ops_ : posix_file_ops());
   const int side_errno = errno;
   if (side_ok) {
     ++stats_.sidecars_written;
@@ -171,8 +171,11 @@ void Recorder::finish_event(Channel& c) {
     const auto side = fs::file_size(sidecar_path(path), none);
     if (!none) bytes += side;
   } else {
-    spdlog::error("recorder: capture sidecar: {}", err);
-    count_error(side_errno, false);
+    // A full disk for the sidecar is a full disk: counted and paused like a failed WAV write.
+    // The capture itself is whole and stays; its file name still says channel, time, trigger
+    // index and reason.
+    if (!degraded_) spdlog::error("recorder: capture sidecar: {}", err);
+    count_error(side_errno, true);
   }
   closed_events_.push_back({path, bytes});
   closed_ev_bytes_ += bytes;

@@ -1,4 +1,7 @@
+// The capture sidecar: its JSON document and its atomic write through the recorder's FileOps.
 #include "vibfuse/recorder/sidecar.hpp"
+
+#include <fcntl.h>
 
 #include <cerrno>
 #include <cmath>
@@ -83,23 +86,31 @@ std::string sidecar_json(const SidecarData& d) {
   return j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
-bool write_sidecar(const std::string& wav, const SidecarData& d, std::string& error) {
+bool write_sidecar(const std::string& wav, const SidecarData& d, std::string& error, FileOps& ops) {
   const std::string path = sidecar_path(wav);
   const std::string tmp = path + ".tmp";
   const std::string body = sidecar_json(d);
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (f == nullptr) {
+  const int fd = ops.open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
     error = tmp + ": " + std::strerror(errno);
     return false;
   }
-  const bool ok = std::fwrite(body.data(), 1, body.size(), f) == body.size();
-  const bool closed = std::fclose(f) == 0;
-  if (!ok || !closed || std::rename(tmp.c_str(), path.c_str()) != 0) {
-    error = path + ": " + std::strerror(errno);
-    std::remove(tmp.c_str());
-    return false;
+  bool ok = write_all(ops, fd, body.data(), body.size());
+  int err = errno;
+  if (ops.close(fd) != 0 && ok) {
+    ok = false;
+    err = errno;
   }
-  return true;
+  if (ok && ops.rename(tmp.c_str(), path.c_str()) != 0) {
+    ok = false;
+    err = errno;
+  }
+  if (ok) return true;
+  // What a full disk let through is no sidecar: remove it rather than leave one per capture.
+  (void)ops.unlink(tmp.c_str());
+  error = path + ": " + std::strerror(err);
+  errno = err;
+  return false;
 }
 
 }  // namespace vibfuse::recorder

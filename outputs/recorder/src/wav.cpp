@@ -6,6 +6,7 @@
 
 #include <bit>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 
 namespace vibfuse::recorder {
@@ -36,6 +37,7 @@ class PosixFileOps final : public FileOps {
   int ftruncate(int fd, off_t len) override { return ::ftruncate(fd, len); }
   int close(int fd) override { return ::close(fd); }
   int unlink(const char* path) override { return ::unlink(path); }
+  int rename(const char* from, const char* to) override { return ::rename(from, to); }
 };
 
 bool pwrite_all(FileOps& ops, int fd, const void* p, std::size_t n, off_t at) {
@@ -187,7 +189,7 @@ bool WavWriter::open(const std::string& path, std::uint32_t rate_hz, std::string
   put32(h + 46, 0);
   std::memcpy(h + 50, "data", 4);
   put32(h + 54, 0);
-  if (!write_bytes(h, sizeof h)) {
+  if (!write_all(*ops_, fd_, h, sizeof h)) {
     errno_ = errno;
     err = path + ": " + std::strerror(errno_);
     // The file exists but holds no whole header (a full disk): remove it rather than leave a
@@ -200,10 +202,10 @@ bool WavWriter::open(const std::string& path, std::uint32_t rate_hz, std::string
   return true;
 }
 
-bool WavWriter::write_bytes(const void* p, std::size_t n) {
+bool write_all(FileOps& ops, int fd, const void* p, std::size_t n) {
   const auto* b = static_cast<const std::uint8_t*>(p);
   while (n > 0) {
-    const ssize_t r = ops_->write(fd_, b, n);
+    const ssize_t r = ops.write(fd, b, n);
     if (r < 0 && errno == EINTR) continue;
     if (r == 0) errno = ENOSPC;  // no progress: what a full disk does
     if (r <= 0) return false;
@@ -228,7 +230,7 @@ bool WavWriter::write(const double* x, std::size_t n) {
 bool WavWriter::write(const float* x, std::size_t n) {
   if (fd_ < 0) return false;
   static_assert(std::endian::native == std::endian::little, "WAV data is little-endian");
-  if (!write_bytes(x, n * 4)) {
+  if (!write_all(*ops_, fd_, x, n * 4)) {
     errno_ = errno;
     // Cut a partial write back to whole samples so the file stays consistent.
     (void)ops_->ftruncate(fd_, static_cast<off_t>(file_bytes()));

@@ -2,7 +2,8 @@
 // The JSON sidecar beside every event capture (docs/recorder.md, "Sidecar"): what the WAV file
 // cannot say (unit, first sample index and time, labels, the trigger, the operating state, the
 // speed and the indicator values at the trigger). Written atomically (tmp + rename) when the
-// capture is complete. Thread-safety: plain data and free functions.
+// capture is complete, through the recorder's file operations (FileOps, wav.hpp) like its WAV
+// files. Thread-safety: plain data and free functions.
 
 #include <cstdint>
 #include <map>
@@ -11,6 +12,7 @@
 #include <vector>
 
 #include "vibfuse/outputs/events.hpp"
+#include "vibfuse/recorder/wav.hpp"
 
 namespace vibfuse::recorder {
 
@@ -46,7 +48,10 @@ struct SidecarData {
 std::string sidecar_path(const std::string& wav_path);
 /// The sidecar document (format "vibfuse-capture", version 1).
 std::string sidecar_json(const SidecarData& d);
-/// Writes it beside the WAV; false with the reason in `error`.
-bool write_sidecar(const std::string& wav_path, const SidecarData& d, std::string& error);
+/// Writes it beside the WAV through `ops` (a temporary file, then rename). False with the reason
+/// in `error` and errno that of the failed call; the temporary file is then removed, so no
+/// partial sidecar is left (a full disk).
+bool write_sidecar(const std::string& wav_path, const SidecarData& d, std::string& error,
+                   FileOps& ops = posix_file_ops());
 
 }  // namespace vibfuse::recorder

@@ -38,8 +38,9 @@ enum class RepairResult { kIntact, kRepaired, kInvalid };
 /// sample). Only files whose data chunk is last are touched.
 RepairResult repair_wav(const std::string& path, std::string& err);
 
-/// The file system calls a WavWriter makes, so tests can give it a small disk that fills up
-/// (tests/recorder/disk_full_test.cpp). Calls follow POSIX: -1 with errno set on failure.
+/// The file system calls a WavWriter and a capture's sidecar (write_sidecar) make, so tests can
+/// give the recorder a small disk that fills up (tests/recorder/disk_full_test.cpp). Calls follow
+/// POSIX: -1 with errno set on failure.
 /// Thread-safety: the POSIX one is stateless; a test's own must be safe for its writers.
 class FileOps {
  public:
@@ -50,10 +51,15 @@ class FileOps {
   virtual int ftruncate(int fd, off_t len) = 0;
   virtual int close(int fd) = 0;
   virtual int unlink(const char* path) = 0;
+  virtual int rename(const char* from, const char* to) = 0;
 };
 
 /// The real system calls (the default everywhere outside tests).
 FileOps& posix_file_ops();
+
+/// Writes p[0..n) at the file position of `fd` through `ops`, retrying on EINTR; a write that
+/// makes no progress counts as ENOSPC (what a full disk does). False with errno set.
+bool write_all(FileOps& ops, int fd, const void* p, std::size_t n);
 
 /// Writes one mono float32 WAV file. Not thread-safe (one owner thread). Never allocates after
 /// open(); write() converts doubles in fixed-size chunks.
@@ -88,7 +94,6 @@ class WavWriter {
   [[nodiscard]] const std::string& path() const { return path_; }
 
  private:
-  bool write_bytes(const void* p, std::size_t n);
   FileOps* ops_ = &posix_file_ops();
   int fd_ = -1;
   int errno_ = 0;
