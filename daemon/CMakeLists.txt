@@ -7,7 +7,8 @@ endif()
 
 vibfuse_add_library(engine
   SOURCES src/config.cpp src/config_model.cpp src/builtin_plugins.cpp src/engine.cpp
-          src/daemon.cpp src/notify.cpp src/logging.cpp src/tacho_link.cpp src/tacho_metrics.cpp
+          src/daemon.cpp src/reload_diff.cpp src/health.cpp src/notify.cpp src/logging.cpp
+          src/tacho_link.cpp src/tacho_metrics.cpp
   PUBLIC_DEPS vibfuse::config vibfuse::fusion vibfuse::acquisition vibfuse::outputs
               vibfuse::metrics vibfuse::web vibfuse::orders Threads::Threads spdlog::spdlog
   PRIVATE_DEPS prometheus-cpp::core)

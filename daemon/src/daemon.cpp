@@ -1,7 +1,5 @@
-// The daemon's pipeline: building it from a DaemonConfig and moving it to the next one by its
-// difference (what is kept, what must come up first, the rollback), plus housekeeping. Over 400
-// lines because the reload's steps only make sense read in order in one function (apply); the
-// host of one publisher and the metrics table live in publisher_host.hpp / metrics_bridge.hpp.
+// The daemon's pipeline: built from a DaemonConfig and moved to the next one by its difference
+// (what is kept, what must come up first, the rollback). Housekeeping is health.cpp.
 #include "vibfuse/daemon/daemon.hpp"
 
 #include <prometheus/counter.h>
@@ -18,6 +16,7 @@
 
 #include "metrics_bridge.hpp"
 #include "publisher_host.hpp"
+#include "reload_diff.hpp"
 #include "shared_history.hpp"
 #include "vibfuse/acquisition/supervise.hpp"
 #include "vibfuse/web/mount.hpp"
@@ -33,78 +32,6 @@ const char* version() {
 
 /// How long start() waits for the publishers to finish their setup before acquiring anyway.
 constexpr std::chrono::milliseconds kPublisherSetupWait{5000};
-
-namespace {
-
-std::string dump(const config::RawNode& n) {
-  return n.node.IsDefined() ? YAML::Dump(n.node) : std::string();
-}
-bool same_backoff(const acquisition::Backoff& a, const acquisition::Backoff& b) {
-  return a.initial_s == b.initial_s && a.max_s == b.max_s && a.factor == b.factor &&
-         a.healthy_s == b.healthy_s;
-}
-bool same_stream(const StreamConfig& a, const StreamConfig& b) {
-  return a.name == b.name && a.unit == b.unit && a.rate_hz == b.rate_hz &&
-         a.calibration == b.calibration && a.queue_blocks == b.queue_blocks && a.kind == b.kind &&
-         a.tacho == b.tacho;
-}
-bool same_publisher(const PublisherConfig& a, const PublisherConfig& b) {
-  return a.name == b.name && a.type == b.type && a.queue_blocks == b.queue_blocks &&
-         same_backoff(a.backoff, b.backoff) && dump(a.settings) == dump(b.settings);
-}
-int index_of_stream(const DaemonConfig& cfg, const std::string& name) {
-  for (std::size_t i = 0; i < cfg.streams.size(); ++i) {
-    if (cfg.streams[i].name == name) return static_cast<int>(i);
-  }
-  return -1;
-}
-/// A running source may go on untouched when its settings, its streams and their places in the
-/// stream table are unchanged (its writers carry stream ids and queue pointers).
-bool same_source(const DaemonConfig& a_cfg, const SourceConfig& a, const DaemonConfig& b_cfg,
-                 const SourceConfig& b) {
-  if (a.name != b.name || a.type != b.type || !same_backoff(a.backoff, b.backoff) ||
-      a.streams != b.streams || dump(a.settings) != dump(b.settings)) {
-    return false;
-  }
-  for (const auto& sname : a.streams) {
-    const int ia = index_of_stream(a_cfg, sname);
-    const int ib = index_of_stream(b_cfg, sname);
-    if (ia < 0 || ia != ib ||
-        !same_stream(a_cfg.streams[static_cast<std::size_t>(ia)],
-                     b_cfg.streams[static_cast<std::size_t>(ib)])) {
-      return false;
-    }
-  }
-  return true;
-}
-bool same_table(const std::vector<outputs::ChannelInfo>& a,
-                const std::vector<outputs::ChannelInfo>& b) {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (a[i].id != b[i].id || a[i].name != b[i].name || a[i].fs_hz != b[i].fs_hz ||
-        a[i].labels != b[i].labels) {
-      return false;
-    }
-  }
-  return true;
-}
-std::vector<outputs::ChannelInfo> channel_table(const DaemonConfig& cfg) {
-  std::unordered_map<std::string, double> rate;
-  for (const auto& st : cfg.streams) rate.emplace(st.name, st.rate_hz);
-  std::vector<outputs::ChannelInfo> out;
-  for (std::size_t i = 0; i < cfg.channels.size(); ++i) {
-    const ChannelConfig& cc = cfg.channels[i];
-    outputs::ChannelInfo info;
-    info.id = static_cast<std::uint32_t>(i);
-    info.name = cc.name;
-    info.fs_hz = rate.at(cc.high);
-    info.labels = cc.label_map;
-    out.push_back(std::move(info));
-  }
-  return out;
-}
-
-}  // namespace
 
 Daemon::Daemon(const PluginRegistries& registries)
     : registries_(registries),
@@ -451,62 +378,6 @@ void Daemon::reload_succeeded() {
 void Daemon::stop() {
   teardown();
   http_.stop();
-}
-
-void Daemon::housekeeping() {
-  if (!engine_ || !bridge_) return;
-  bridge_->update(*engine_);
-  const auto now = std::chrono::steady_clock::now();
-  const auto& chs = engine_->channels();
-  for (std::size_t i = 0; i < chs.size() && i < last_degraded_.size(); ++i) {
-    const int deg = chs[i].status->degraded.load();
-    if (deg == last_degraded_[i]) continue;
-    last_degraded_[i] = deg;
-    // At most one line per channel per 10 s, so a flapping stream cannot flood the journal.
-    if (now - last_degraded_log_[i] < std::chrono::seconds(10)) {
-      ++suppressed_[i];
-      continue;
-    }
-    last_degraded_log_[i] = now;
-    const std::string extra =
-        suppressed_[i] ? fmt::format(" ({} earlier changes not logged)", suppressed_[i]) : "";
-    suppressed_[i] = 0;
-    if (deg) {
-      spdlog::warn(
-          "channel {}: low-rate stream '{}' missing; degraded, correcting with the last "
-          "drift model{}",
-          chs[i].info.name, cfg_.channels[i].low, extra);
-    } else {
-      spdlog::info("channel {}: low-rate stream '{}' back; recovered{}", chs[i].info.name,
-                   cfg_.channels[i].low, extra);
-    }
-  }
-}
-
-bool Daemon::fusion_alive() {
-  if (!engine_) return false;
-  const std::uint64_t hb = engine_->status().heartbeat.load();
-  const bool alive = hb != last_heartbeat_;
-  last_heartbeat_ = hb;
-  return alive;
-}
-
-bool Daemon::acquisition_running() const {
-  for (const auto& s : sources_) {
-    if (!s->running()) return false;
-  }
-  return running_;
-}
-
-std::string Daemon::status_line() const {
-  if (!engine_) return "stopped";
-  std::size_t degraded = 0;
-  for (const auto& c : engine_->channels()) degraded += c.status->degraded.load() ? 1 : 0;
-  std::size_t up = 0;
-  for (const auto& s : sources_) up += s->running() ? 1 : 0;
-  return fmt::format("{} channels ({} degraded), {}/{} sources running, {} blocks fused",
-                     engine_->channels().size(), degraded, up, sources_.size(),
-                     engine_->status().blocks.load());
 }
 
 }  // namespace vibfuse::daemon
