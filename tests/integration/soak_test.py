@@ -16,11 +16,15 @@ VIBFUSE_BENCH = None
 
 # 30 simulated minutes of 2 channels at 10.24 kHz, sampled every 7.5 minutes, the first period
 # warm-up; a capture per channel every 7.5 minutes and a 4 MiB continuous budget (1 MiB files),
-# so retention has to delete: 2 x 10240 x 4 B x 1800 s = 141 MiB are recorded. About 8 s of
-# wall time on 2 idle cores, 15-20 s at a load average of 10.
+# so retention has to delete: 2 x 10240 x 4 B x 1800 s = 141 MiB are recorded. The sources run
+# at 150x real time (12 s of wall time), not at max: at max speed on a quiet machine they made
+# 23 000 blocks/s, and whether the monitoring publisher then kept up with them (its ring holds
+# 0.2 s of that) depended on what else ran: 0 to 3 184 dropped blocks in runs of the same binary,
+# which the `complete` check rightly fails. 150x is about a quarter of that machine's max.
 HOURS = 0.5
 PERIOD_S = 450
-SHORT = ["soak", "--hours", str(HOURS), "--rate", "10240", "--period-s", str(PERIOD_S),
+SHORT = ["soak", "--hours", str(HOURS), "--rate", "10240", "--speed", "150",
+         "--period-s", str(PERIOD_S),
          "--warmup-s", str(PERIOD_S), "--capture-interval-s", str(PERIOD_S), "--rotate-bytes",
          "1048576", "--retention-bytes", "4194304", "--event-retention-bytes", "1048576",
          "--json"]
