@@ -21,6 +21,13 @@ endif()
 if(VIBFUSE_SANITIZE)
   add_compile_options(-fsanitize=${VIBFUSE_SANITIZE} -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${VIBFUSE_SANITIZE})
+  if(VIBFUSE_SANITIZE MATCHES "thread" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC's TSan does not model std::atomic_thread_fence and says so (-Wtsan, an error with
+    # -Werror). The seqlocks that use fences (outputs/history.hpp, events.hpp) touch shared data
+    # only through atomics, so TSan still checks that no access is plain; the fences' ordering
+    # is what their tests' torn-sample counts check.
+    add_compile_options(-Wno-tsan)
+  endif()
 endif()
 
 # Instrumented builds (CI's ASan + UBSan suite, fuzzing, TSan) keep -O2 but only line tables for

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # ThreadSanitizer run of the concurrent acquisition code: the SPSC stream transport stress test,
-# the plugin host (restart/backoff/stop) and the simulated plugin under its host. Uses a build
-# directory of its own so the normal build is untouched. Called by tools/ci-extra.sh.
+# the plugin host (restart/backoff/stop) and the simulated plugin under its host; and the shared
+# sample history (outputs/history.hpp: one writer, readers racing it through its seqlock). Uses a
+# build directory of its own so the normal build is untouched. Called by tools/ci-extra.sh.
 # Environment: TSAN_BUILD_DIR (default build-tsan), VIBFUSE_SRC (default the repo root),
 # JOBS (default nproc).
 set -euo pipefail
@@ -9,7 +10,7 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 src="${VIBFUSE_SRC:-$root}"
 build="${TSAN_BUILD_DIR:-$root/build-tsan}"
 jobs="${JOBS:-$(nproc)}"
-targets=(acquisition_stress acquisition_tests acquisition_simulated_tests)
+targets=(acquisition_stress acquisition_tests acquisition_simulated_tests history_test)
 
 cmake -S "$src" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DVIBFUSE_SANITIZE=thread -DVIBFUSE_BUILD_BENCH=OFF >/dev/null

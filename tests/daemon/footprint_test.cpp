@@ -2,10 +2,12 @@
 // counting operator new: a publisher ring of a float32_samples type keeps block headers only when
 // the daemon has a shared history (the samples are read back from it), and the stream publisher
 // keeps no waveform history of its own when it gets the daemon's. Before: 4.7 KiB per ring slot
-// (19 MiB for four 1024-block rings) and 16 384 doubles per channel (8 MiB at 64 channels).
+// (19 MiB for four 1024-block rings) and 16 384 doubles per channel (8 MiB at 64 channels). And
+// the history's own bytes a sample (16-bit block floating point, about half of float32's 4).
 #include <gtest/gtest.h>
 #include <prometheus/registry.h>
 
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <stop_token>
@@ -76,11 +78,26 @@ TEST(StreamFootprint, WithTheSharedHistoryTheStreamKeepsNoWaveformsOfItsOwn) {
   const std::int64_t shared = (stream_bytes(17, true) - stream_bytes(1, true)) / 16;
   RecordProperty("bytes_per_channel_own", std::to_string(own));
   RecordProperty("bytes_per_channel_shared", std::to_string(shared));
-  // Its own history is float32 now: 16 384 x 4 bytes per channel (it was doubles, 128 KiB).
-  EXPECT_GE(own, 16384 * 4);
-  EXPECT_LE(own, 16384 * 4 + 4096);
+  // Its own history is 16-bit block floating point now: 16 384 x 2 bytes per channel plus an
+  // exponent per 64 and a 64-float tail (it was float32, 64 KiB, and before that doubles).
+  EXPECT_GE(own, 16384 * 2);
+  EXPECT_LE(own, 16384 * 2 + 4096);
   // With the daemon's: the channel's bookkeeping only.
   EXPECT_LE(shared, 4096) << shared << " bytes per channel";
+}
+
+// The shared history itself, per channel, at the daemon's 64 x 51.2 kHz size (3 s and the rings'
+// lag, issue 14): 16-bit block floating point, about half of the 4 bytes a sample of float32.
+TEST(SampleHistoryFootprint, AChannelCostsAboutTwoBytesASample) {
+  constexpr std::size_t kChannels = 64;
+  constexpr std::size_t kSamples = 3 * 51200 + 9216;
+  const std::int64_t before = g_live_bytes.load();
+  auto h = std::make_unique<outputs::SampleHistory>(std::vector<std::size_t>(kChannels, kSamples));
+  const double per_sample =
+      static_cast<double>(g_live_bytes.load() - before) / static_cast<double>(kChannels * kSamples);
+  RecordProperty("bytes_per_sample_x1000", std::to_string(std::lround(per_sample * 1000)));
+  EXPECT_GE(per_sample, 2.0);   // the measurement sees the int16 samples
+  EXPECT_LE(per_sample, 2.05);  // float32 was 4.0: int16 + 1/64 exponent + the tail
 }
 
 }  // namespace

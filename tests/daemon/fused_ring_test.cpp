@@ -1,6 +1,7 @@
 // A publisher ring that keeps block headers only (issue 14): the samples come back from the
-// shared history the fusion thread wrote first, as the float32 values; a block whose samples the
-// history lost is dropped and counted like a full ring's, never handed out with made-up samples.
+// shared history the fusion thread wrote first, as its 16-bit block floating point values (within
+// the bound of outputs/history.hpp); a block whose samples the history lost is dropped and counted
+// like a full ring's, never handed out with made-up samples.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -35,7 +36,10 @@ void fuse(outputs::SampleHistory& h, FusedRing& ring, const outputs::FusedBlock&
   ring.push(b);
 }
 
-TEST(FusedRing, AHeaderRingHandsOutTheHeaderAndTheHistorysFloat32Samples) {
+// The history's bound for these samples: |x| <= 9.81 + 1/3 in every BFP block (history.hpp).
+constexpr double kRingBound = (9.81 + 1.0 / 3.0) / 32767.5;
+
+TEST(FusedRing, AHeaderRingHandsOutTheHeaderAndTheHistorysSamples) {
   outputs::SampleHistory h(std::vector<std::size_t>{4096, 4096});
   FusedRing ring(8, &h);
   ASSERT_TRUE(ring.headers_only());
@@ -57,8 +61,13 @@ TEST(FusedRing, AHeaderRingHandsOutTheHeaderAndTheHistorysFloat32Samples) {
     EXPECT_EQ(got->mono_time_ns, want.mono_time_ns);
     EXPECT_EQ(got->pulse_seq[0], 7U);
     for (std::uint32_t i = 0; i < want.count; ++i) {
-      ASSERT_EQ(got->samples[i], static_cast<double>(static_cast<float>(want.samples[i])))
+      const auto f32 = static_cast<double>(static_cast<float>(want.samples[i]));
+      ASSERT_LE(std::abs(got->samples[i] - f32), kRingBound)
           << "channel " << want.channel << " index " << want.first_index + i;
+      // The same sample read straight from the history: the ring adds nothing.
+      float direct = 0;
+      ASSERT_TRUE(h.read(want.channel, want.first_index + i, 1, &direct));
+      ASSERT_EQ(got->samples[i], static_cast<double>(direct));
     }
   }
   EXPECT_EQ(ring.next(), nullptr);

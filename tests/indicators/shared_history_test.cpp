@@ -75,13 +75,25 @@ TEST(SharedHistory, TheEngineReadsTheSameIndicatorsFromIt) {
   const auto b = shared.values();
   ASSERT_EQ(a.size(), b.size());
   ASSERT_TRUE(std::isfinite(a[kAccRms]));
+  // The own ring is float32 (after subtracting the first sample); the history is 16-bit block
+  // floating point (outputs/history.hpp): each sample within eps = max|x| / 32767.5 (4e-4 m/s^2
+  // here) of its float32 value. An amplitude indicator of the window (peak, RMS, band RMS) moves
+  // by at most 2 eps (the window's mean moves too), a ratio (crest factor) by the sum of its
+  // terms' relative changes: relative to the signal's AC RMS sigma, 2 eps / sigma (5.6e-4).
+  double max_abs = 0, sum = 0, sum2 = 0;
+  for (const double v : x) {
+    max_abs = std::max(max_abs, std::abs(v));
+    sum += v;
+    sum2 += v * v;
+  }
+  const double mean = sum / static_cast<double>(x.size());
+  const double sigma = std::sqrt(sum2 / static_cast<double>(x.size()) - mean * mean);
+  const double rel = std::max(1e-5, 2 * (max_abs / 32767.5) / sigma);
   for (std::size_t i = 0; i < a.size(); ++i) {
-    // Both windows are float32 copies of the same samples (the own ring after subtracting the
-    // first sample): they agree to float precision, relative to the signal's 10 m/s^2 scale.
     if (std::isnan(a[i])) {
       EXPECT_TRUE(std::isnan(b[i])) << own.names()[i];  // e.g. displacement: no window yet
     } else {
-      EXPECT_NEAR(b[i], a[i], 1e-5 * std::max(1.0, std::abs(a[i]))) << own.names()[i];
+      EXPECT_NEAR(b[i], a[i], rel * std::max(1.0, std::abs(a[i]))) << own.names()[i];
     }
   }
 }

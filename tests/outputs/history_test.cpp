@@ -1,5 +1,7 @@
 // The shared sample history: index-addressed reads, runs broken by gaps, readers that fall behind
-// fail and are counted, and a reader racing the writer never gets torn samples.
+// fail and are counted, and readers racing the writer (old windows from the encoded ring, the
+// newest samples across the float32 tail) never get torn samples. The encoding's error bound is
+// tested in history_bfp_test.cpp.
 #include "vibfuse/outputs/history.hpp"
 
 #include <gtest/gtest.h>
@@ -13,9 +15,11 @@ namespace {
 
 using vibfuse::outputs::SampleHistory;
 
-// Sample i of the test signal: exact in float32, so reads compare exactly.
+// Sample i of the test signal: multiples of 0.5 below 2^13 in magnitude, exact in float32 and in
+// the 16-bit block floating point (a block's step is at most 2^-1 then), so reads compare exactly;
+// the prime period keeps a stale slot from ever holding the right value by chance.
 double value(std::int64_t i) {
-  return static_cast<double>(i % 1'000'000) * 0.5;
+  return static_cast<double>(i % 16'381) * 0.5 - 3000.0;
 }
 
 void write_block(SampleHistory& h, std::uint32_t ch, std::int64_t first, std::size_t n) {
@@ -74,43 +78,54 @@ TEST(SampleHistory, ABlockLongerThanTheRingKeepsItsNewestSamples) {
   EXPECT_EQ(out[63], static_cast<float>(value(1099)));
 }
 
-// A reader copying windows almost as long as the ring while the writer laps it: every read that
-// succeeds holds exactly the samples of its indices, and the failures are counted.
-TEST(SampleHistory, AReaderRacingTheWriterNeverGetsTornSamples) {
+// Readers copying windows almost as long as the ring, and the newest samples (across the tail and
+// the encoded ring), while the writer laps the ring: every read that succeeds holds exactly the
+// samples of its indices, and the failures are counted. Blocks of 100 are not whole BFP blocks,
+// so the boundary between the encoded ring and the tail moves within reads.
+TEST(SampleHistory, ReadersRacingTheWriterNeverGetTornSamples) {
   constexpr std::size_t kCap = 4096;
-  constexpr std::size_t kWindow = 4000;
   SampleHistory h({kCap});
   std::atomic<bool> done{false};
   std::thread writer([&] {
     std::int64_t first = 0;
-    for (int b = 0; b < 20'000; ++b) {
-      write_block(h, 0, first, 256);
-      first += 256;
-      if (b == 10'000) first += 1000;  // one gap on the way
+    for (int b = 0; b < 40'000; ++b) {
+      write_block(h, 0, first, 100);
+      first += 100;
+      if (b == 20'000) first += 1000;  // one gap on the way
     }
     done = true;
   });
-  std::vector<float> out(kWindow);
-  std::uint64_t ok = 0, failed = 0, bad = 0;
-  while (!done.load() || ok == 0) {
-    const std::int64_t from = h.end(0) - static_cast<std::int64_t>(kWindow);
-    if (from < h.begin(0)) {
-      std::this_thread::yield();
-      continue;
+  struct Tally {
+    std::uint64_t ok = 0, failed = 0, bad = 0;
+  };
+  auto reader = [&](std::size_t window, Tally& t) {
+    std::vector<float> out(window);
+    while (!done.load() || t.ok == 0) {
+      const std::int64_t from = h.end(0) - static_cast<std::int64_t>(window);
+      if (from < h.begin(0)) {
+        std::this_thread::yield();
+        continue;
+      }
+      if (!h.read(0, from, window, out.data())) {
+        ++t.failed;
+        continue;
+      }
+      ++t.ok;
+      for (std::size_t i = 0; i < window; ++i) {
+        t.bad += out[i] != static_cast<float>(value(from + static_cast<std::int64_t>(i))) ? 1 : 0;
+      }
     }
-    if (!h.read(0, from, kWindow, out.data())) {
-      ++failed;
-      continue;
-    }
-    ++ok;
-    for (std::size_t i = 0; i < kWindow; ++i) {
-      bad += out[i] != static_cast<float>(value(from + static_cast<std::int64_t>(i))) ? 1 : 0;
-    }
-  }
+  };
+  Tally old_windows, newest;
+  std::thread newest_reader([&] { reader(150, newest); });
+  reader(4000, old_windows);
+  newest_reader.join();
   writer.join();
-  EXPECT_GT(ok, 0U);
-  EXPECT_EQ(bad, 0U);
-  EXPECT_EQ(h.lost_reads(), failed);
+  EXPECT_GT(old_windows.ok, 0U);
+  EXPECT_GT(newest.ok, 0U);
+  EXPECT_EQ(old_windows.bad, 0U);
+  EXPECT_EQ(newest.bad, 0U);
+  EXPECT_EQ(h.lost_reads(), old_windows.failed + newest.failed);
 }
 
 }  // namespace

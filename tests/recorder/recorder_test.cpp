@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -288,6 +289,19 @@ namespace {
 double spike_at_1234(std::int64_t idx) {
   return idx == 1234 ? 0.75 : value(idx) / 128.0;
 }
+
+// The history's bound (outputs/history.hpp) for sample `idx` of spike_at_1234 written from index
+// 0 into a fresh history (ring position = index): max(peak / 32767.5, 2^-142), peak the largest
+// |x| of its 64-position block. The spike's block [1216, 1280) is coarse (step 2^-15 against the
+// 2^-20 of the samples around it): those pre-trigger samples are not bit-exact.
+double spike_history_bound(std::int64_t idx) {
+  const std::int64_t first = idx / 64 * 64;
+  float peak = 0;
+  for (std::int64_t j = first; j < first + 64; ++j) {
+    peak = std::max(peak, std::abs(static_cast<float>(spike_at_1234(j))));
+  }
+  return std::max(static_cast<double>(peak) / 32767.5, std::ldexp(1.0, -142));
+}
 }  // namespace
 
 TEST_F(RecorderTest, EventCaptureByThreshold) {
@@ -334,9 +348,22 @@ TEST_F(RecorderTest, EventCaptureReadsThePreTriggerFromASharedHistory) {
   ASSERT_EQ(ev.size(), 1U);
   const auto x = sox_read(ev[0]);
   ASSERT_EQ(x.size(), 500U);  // [1034, 1534)
+  // The pre-trigger [1034, 1234) from the history, to its 16-bit block floating point bound (the
+  // spike's block is 2^-15 steps: 1216-1233 are off by up to 2^-16); the rest as it arrived.
+  std::size_t inexact = 0;
   for (std::size_t i = 0; i < x.size(); ++i) {
-    ASSERT_EQ(x[i], static_cast<float>(spike_at_1234(1034 + static_cast<std::int64_t>(i)))) << i;
+    const std::int64_t idx = 1034 + static_cast<std::int64_t>(i);
+    const auto want = static_cast<float>(spike_at_1234(idx));
+    if (idx < 1234) {
+      ASSERT_LE(std::abs(static_cast<double>(x[i]) - static_cast<double>(want)),
+                spike_history_bound(idx))
+          << idx;
+      inexact += x[i] != want ? 1 : 0;
+    } else {
+      ASSERT_EQ(x[i], want) << idx;
+    }
   }
+  EXPECT_GT(inexact, 0U);  // the bound, not bit-exactness, is what the capture was held to
   EXPECT_EQ(shared.lost_reads(), 0U);
 }
 

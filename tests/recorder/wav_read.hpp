@@ -16,7 +16,9 @@
 namespace vibfuse::recorder::test {
 
 /// Exactly representable in float32 and inside (-1, 1): sox converts through normalised
-/// integers and would clip or round anything else.
+/// integers and would clip or round anything else. Also exact in the pre-trigger history's
+/// 16-bit block floating point (outputs/history.hpp): multiples of 2^-13 of magnitude at most
+/// 2^-1, so a block's step (at most 2^-15) divides them; captures of it compare bit-exactly.
 inline double value(std::int64_t idx) {
   return static_cast<double>((idx % 8192) - 4096) / 8192.0;
 }

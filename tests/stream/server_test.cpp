@@ -313,6 +313,11 @@ double sine_value(std::uint32_t, std::int64_t idx) {
   return kDc +
          kToneAmp * std::sin(2.0 * std::numbers::pi * kToneHz * static_cast<double>(idx) / kFs);
 }
+// The history's 16-bit block floating point bound (outputs/history.hpp) for samples whose blocks
+// peak at most at kDc + kToneAmp: 3.5 / 32767.5 = 1.1e-4 m/s^2. A windowed spectrum's bin moves by
+// at most twice that (2 / sum(w) x sum(w |error|)): 2.1e-4 m/s^2, 70 ppm of the tone.
+constexpr double kSineHistoryBound = (kDc + kToneAmp) / 32767.5;
+constexpr double kSineSpectrumBound = 2 * kSineHistoryBound;
 }  // namespace
 
 TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
@@ -329,14 +334,12 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
   ASSERT_EQ(code, 200) << body;
   const auto w = json_array(body, "samples");
   ASSERT_EQ(w.size(), 256U);
-  // The history is float32 (the stream's frames are too): each sample is the float32 of the fused
-  // one, exactly ("{:.9g}" round-trips a float32), i.e. within half a float32 step of it (2^-24
-  // relative, 2e-7 m/s^2 at 3.5 m/s^2: below one step of a 24-bit converter over +-50 m/s^2,
-  // 6e-6 m/s^2, so no sensor resolves what float32 drops).
+  // The history is 16-bit block floating point ("{:.9g}" round-trips its float32 values): each
+  // sample within the history's bound of the fused one (1.1e-4 m/s^2 here; docs/recorder.md,
+  // "Precision of what is captured", compares it with the sensors' noise), plus float32's 2^-24.
   for (std::size_t i = 0; i < w.size(); ++i) {
     const double want = sine_value(0, 1536 - 256 + static_cast<std::int64_t>(i));
-    EXPECT_EQ(static_cast<float>(w[i]), static_cast<float>(want)) << i;
-    EXPECT_NEAR(w[i], want, std::abs(want) * 0x1p-24);
+    EXPECT_NEAR(w[i], want, kSineHistoryBound + std::abs(want) * 0x1p-24) << i;
   }
   EXPECT_THAT(body, testing::HasSubstr("\"first_index\":1280"));
 
@@ -352,8 +355,8 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
     const auto c1 = line.find(',');
     const auto c2 = line.rfind(',');
     EXPECT_EQ(std::stoll(line.substr(0, c1)), i);
-    EXPECT_EQ(static_cast<float>(std::stod(line.substr(c2 + 1))),
-              static_cast<float>(sine_value(0, i)));
+    EXPECT_NEAR(std::stod(line.substr(c2 + 1)), sine_value(0, i),
+                kSineHistoryBound + 3.5 * 0x1p-24);
   }
 
   std::tie(code, body) = http_get(h.http_port(), "/api/v1/spectrum?channel=sine");
@@ -362,15 +365,17 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
   ASSERT_EQ(a.size(), 513U);  // 1024-point FFT (the whole history)
   EXPECT_THAT(body, testing::HasSubstr("\"df_hz\":1"));
   // Analytic: a bin-centred tone under a Hann window reads its amplitude at its bin and half of it
-  // at each neighbour; the DC offset reads at bin 0 with half at bin 1; all else is zero.
-  EXPECT_NEAR(a[64], kToneAmp, 1e-6);
-  EXPECT_NEAR(a[63], kToneAmp / 2, 1e-6);
-  EXPECT_NEAR(a[65], kToneAmp / 2, 1e-6);
-  EXPECT_NEAR(a[0], kDc, 1e-6);
-  EXPECT_NEAR(a[1], kDc, 1e-6);  // single-sided doubling of the half-amplitude leakage
+  // at each neighbour; the DC offset reads at bin 0 with half at bin 1; all else is zero; each to
+  // the history's bound on a bin (the tone repeats every 16 samples, so its quantisation error
+  // does too: it lands on the tone's harmonics, not spread as noise).
+  EXPECT_NEAR(a[64], kToneAmp, kSineSpectrumBound);
+  EXPECT_NEAR(a[63], kToneAmp / 2, kSineSpectrumBound);
+  EXPECT_NEAR(a[65], kToneAmp / 2, kSineSpectrumBound);
+  EXPECT_NEAR(a[0], kDc, kSineSpectrumBound);
+  EXPECT_NEAR(a[1], kDc, kSineSpectrumBound);  // single-sided doubling of the half leakage
   for (std::size_t k = 3; k < a.size(); ++k) {
     if (k < 62 || k > 66) {
-      EXPECT_NEAR(a[k], 0.0, 1e-6) << "bin " << k;
+      EXPECT_NEAR(a[k], 0.0, kSineSpectrumBound) << "bin " << k;
     }
   }
   std::tie(code, body) =
@@ -378,11 +383,11 @@ TEST(StreamHttp, WaveformAndSpectrumEndpoints) {
   ASSERT_EQ(code, 200);
   EXPECT_EQ(body.substr(0, body.find('\n')), "frequency_hz,amplitude_m_s2");
   EXPECT_EQ(std::count(body.begin(), body.end(), '\n'), 1 + 129);
-  // Bin 16 of 256 points = 64 Hz: the tone's amplitude, to the float32 rounding of the samples
-  // (2e-7 m/s^2 each at most, 1e-8 on the bin here), as in the JSON spectrum above.
+  // Bin 16 of 256 points = 64 Hz: the tone's amplitude, to the history's bound on a bin, as in
+  // the JSON spectrum above.
   const auto at64 = body.find("\n64,");
   ASSERT_NE(at64, std::string::npos) << body;
-  EXPECT_NEAR(std::stod(body.substr(at64 + 4)), kToneAmp, 1e-6);
+  EXPECT_NEAR(std::stod(body.substr(at64 + 4)), kToneAmp, kSineSpectrumBound);
 
   EXPECT_EQ(http_get(h.http_port(), "/api/v1/waveform").first, 400);
   EXPECT_EQ(http_get(h.http_port(), "/api/v1/waveform?channel=nope").first, 404);

@@ -1,8 +1,25 @@
 #pragma once
-// The shared sample history: the last few seconds of every channel's fused signal, float32,
-// written once (by the fusion thread in the daemon) and read by the publishers that look back in
-// time (the recorder's pre-trigger, the stream's waveforms) instead of each keeping its own copy
-// of the same samples (issue 14: 3 s of 64 channels at 51.2 kHz is 38 MiB per copy).
+// The shared sample history: the last few seconds of every channel's fused signal, written once
+// (by the fusion thread in the daemon) and read by the publishers that look back in time (the
+// recorder's pre-trigger, the monitoring windows, the stream's waveforms, the header-only rings)
+// instead of each keeping its own copy of the same samples (issue 14).
+//
+// Storage: 16-bit block floating point (BFP), ~2.02 bytes a sample instead of float32's 4 (3 s of
+// 64 channels at 51.2 kHz: 19.9 MiB instead of 39.3). The ring is cut into blocks of kBlock = 64
+// ring positions (aligned to the monotonic ring position, so runs and gaps do not matter). A
+// complete block is stored as one int8 exponent e and 64 int16 q = round(x * 2^(14-e)): with
+// peak = the largest |x| of the block's finite samples, e = max(-127, floor(log2 peak)), so that
+// peak * 2^(14-e) < 2^15; q is clamped to +-32767 and read back as q * 2^(e-14), exactly in
+// float32. Read back, every finite sample x (x the float32 of the written double) is within
+//     |x' - x| <= max(peak / 32767.5, 2^-142)
+// of its value: half a step (2^(e-15) <= peak * 2^-15) where no clamp applies, under one step
+// where a sample within half a step of 2^(e+1) is clamped (peak >= 32767.5 steps then); 2^-142
+// is the floor for blocks whose peak is below 2^-126 (float32 denormals: step 2^-141). So the
+// error is at most 2^-15 (1 + 2^-16) of the block's peak, -90 dB: docs/recorder.md compares it
+// with a sensor's noise floor. Zero reads back as exactly +0. A non-finite sample (NaN, +-inf)
+// reads back as NaN (code -32768) and does not enter its block's peak. The newest, incomplete
+// block is kept in float32 (a tail of kBlock slots per channel), so the last up to 63 samples
+// read back as their float32 values; a block is encoded when its last sample is written.
 //
 // Lock-free, one writer, any number of readers, no allocation after construction. Readers address
 // samples by their high-rate sample index (FusedBlock::first_index + i) and never stop the writer:
@@ -11,11 +28,18 @@
 // is about to overwrite before writing them (a release fence), the reader checks after its copy
 // (an acquire fence): the seqlock of H.-J. Boehm, "Can seqlocks get along with programming
 // language memory models?" (MSPC 2012), with the monotonic ring position as the sequence. The
-// samples themselves are relaxed atomics (std::atomic_ref), which compile to plain loads and
-// stores.
+// writer announces one BFP block at a time (`written` never runs more than to the end of the block
+// being written), encodes a completed block from the tail and then publishes `encoded` (release):
+// a reader takes positions below `encoded` from the encoded ring and the rest from the tail, and
+// checks after its copy that none was overwritten (encoded ring: position >= written - capacity;
+// tail: position >= written - kBlock). A tail read that failed because the block was encoded and
+// the tail reused meanwhile retries once, from the encoded ring, before it counts as lost. All
+// sample, exponent and tail accesses are relaxed atomics (std::atomic_ref): plain loads and stores.
+// (Over 200 lines: the writer, the reader and the encoding are one seqlock and read together.)
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -24,19 +48,28 @@
 
 namespace vibfuse::outputs {
 
-/// Last `capacity` fused samples (m/s^2, float32) of each channel, indexed by sample index.
-/// Thread-safety: write() and reset() from one thread (the writer) only; the readers (end(),
-/// begin(), read(), counters) from any thread, concurrently with the writer.
+/// Last `capacity` fused samples (m/s^2, 16-bit block floating point, error bound above) of each
+/// channel, indexed by sample index.
+/// Thread-safety: write() from one thread (the writer) only; the readers (end(), begin(), read(),
+/// counters) from any thread, concurrently with the writer.
 class SampleHistory {
  public:
+  /// Ring positions per BFP block (one exponent each): 1.25 ms at 51.2 kHz.
+  static constexpr std::size_t kBlock = 64;
+
   /// One capacity (samples) per channel, indexed by ChannelInfo::id; 0 keeps nothing for it.
   explicit SampleHistory(const std::vector<std::size_t>& capacity_samples)
       : ch_(capacity_samples.size()) {
     for (std::size_t c = 0; c < ch_.size(); ++c) {
-      ch_[c].cap = capacity_samples[c];
+      Ch& h = ch_[c];
+      h.cap = capacity_samples[c];
+      if (h.cap == 0) continue;
+      h.ring = (h.cap + kBlock - 1) / kBlock * kBlock;
       // Not zeroed: no slot is read before it is written, and untouched pages cost no memory
       // (a publisher that makes its own history and then gets the daemon's never touches it).
-      ch_[c].data = std::make_unique_for_overwrite<float[]>(std::max<std::size_t>(1, ch_[c].cap));
+      h.q = std::make_unique_for_overwrite<std::int16_t[]>(h.ring);
+      h.exp = std::make_unique_for_overwrite<std::int8_t[]>(h.ring / kBlock);
+      h.tail = std::make_unique_for_overwrite<float[]>(kBlock);
     }
   }
 
@@ -51,7 +84,7 @@ class SampleHistory {
   void write(std::uint32_t channel, std::int64_t first_index, const double* x, std::size_t n) {
     if (channel >= ch_.size() || n == 0 || ch_[channel].cap == 0) return;
     Ch& c = ch_[channel];
-    const std::int64_t w = c.written.load(std::memory_order_relaxed);
+    std::int64_t w = c.written.load(std::memory_order_relaxed);
     if (first_index != c.end.load(std::memory_order_relaxed) ||
         c.begin.load(std::memory_order_relaxed) == kNone) {
       // A new run, under the run seqlock: it continues the ring where the last one stopped.
@@ -63,15 +96,29 @@ class SampleHistory {
       c.end.store(first_index, std::memory_order_relaxed);
       c.gen.store(g + 2, std::memory_order_release);
     }
-    // Announce the overwrite before doing it: ring positions before w + n - cap are about to go.
-    c.written.store(w + static_cast<std::int64_t>(n), std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_release);
-    // A block longer than the ring keeps only its newest cap samples.
-    const std::size_t skip = n > c.cap ? n - c.cap : 0;
-    std::size_t at = slot(c, w + static_cast<std::int64_t>(skip));
-    for (std::size_t i = skip; i < n; ++i) {
-      std::atomic_ref<float>(c.data[at]).store(static_cast<float>(x[i]), std::memory_order_relaxed);
-      at = at + 1 == c.cap ? 0 : at + 1;
+    // One BFP block at a time (a block longer than the ring laps it; only its newest cap samples
+    // stay readable). Every position written is written, so a completed block has no stale slot.
+    std::size_t i = 0;
+    while (i < n) {
+      const std::int64_t block_end = (w / kB + 1) * kB;
+      const auto m = static_cast<std::size_t>(
+          std::min<std::int64_t>(block_end - w, static_cast<std::int64_t>(n - i)));
+      // Announce the overwrite before doing it: ring positions before w + m - kBlock (tail) and
+      // w + m - cap (encoded ring) are about to go. Release: a reader that sees this also sees
+      // the `encoded` of the block before.
+      c.written.store(w + static_cast<std::int64_t>(m), std::memory_order_release);
+      std::atomic_thread_fence(std::memory_order_release);
+      auto at = static_cast<std::size_t>(w % kB);
+      for (std::size_t k = 0; k < m; ++k, ++at) {
+        std::atomic_ref<float>(c.tail[at])
+            .store(static_cast<float>(x[i + k]), std::memory_order_relaxed);
+      }
+      i += m;
+      w += static_cast<std::int64_t>(m);
+      if (w == block_end) {
+        encode(c, block_end - kB);
+        c.encoded.store(block_end, std::memory_order_release);
+      }
     }
     c.end.store(first_index + static_cast<std::int64_t>(n), std::memory_order_release);
   }
@@ -91,9 +138,9 @@ class SampleHistory {
     return std::clamp(e - static_cast<std::int64_t>(c.cap), b, e);
   }
 
-  /// Copies samples [from, from + n) of `channel` into out[0..n). False, and counted in
-  /// lost_reads(), when any of them is not (or no longer) in the ring: not written yet, before
-  /// the current run, or overwritten before the copy finished.
+  /// Copies samples [from, from + n) of `channel` into out[0..n) (decoded: see the error bound
+  /// at the top). False, and counted in lost_reads(), when any of them is not (or no longer) in
+  /// the ring: not written yet, before the current run, or overwritten before the copy finished.
   bool read(std::uint32_t channel, std::int64_t from, std::size_t n, float* out) const {
     if (n == 0) return true;
     if (channel >= ch_.size()) return lost();
@@ -106,47 +153,112 @@ class SampleHistory {
     const auto to = from + static_cast<std::int64_t>(n);
     const auto cap = static_cast<std::int64_t>(c.cap);
     if (b == kNone || from < b || to > e || from < e - cap) return lost();
-    const std::int64_t w = from + off;
-    std::size_t at = slot(c, w);
-    for (std::size_t i = 0; i < n; ++i) {
-      out[i] = std::atomic_ref<float>(c.data[at]).load(std::memory_order_relaxed);
-      at = at + 1 == c.cap ? 0 : at + 1;
+    const std::int64_t w = from + off;  // ring positions [w, w + n)
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      // Positions before `split` come from the encoded ring, the rest from the tail.
+      const std::int64_t split = std::clamp(c.encoded.load(std::memory_order_acquire), w,
+                                            w + static_cast<std::int64_t>(n));
+      const auto in_ring = static_cast<std::size_t>(split - w);
+      decode(c, w, in_ring, out);
+      for (std::size_t i = in_ring; i < n; ++i) {
+        const auto at = static_cast<std::size_t>((w + static_cast<std::int64_t>(i)) % kB);
+        out[i] = std::atomic_ref<float>(c.tail[at]).load(std::memory_order_relaxed);
+      }
+      if (after_copy_ != nullptr) after_copy_(after_copy_ctx_);
+      std::atomic_thread_fence(std::memory_order_acquire);
+      // Had the writer begun a new run, or announced an overwrite of a position read, it shows.
+      const std::int64_t wr = c.written.load(std::memory_order_acquire);
+      if (c.gen.load(std::memory_order_relaxed) != g1 || w < wr - cap) return lost();
+      if (in_ring == n || split >= wr - kB) return true;
+      // The tail moved on to the next block: the positions read from it are encoded now.
     }
-    std::atomic_thread_fence(std::memory_order_acquire);
-    // Had the writer begun a new run, or announced an overwrite of a position read, it shows.
-    if (c.gen.load(std::memory_order_relaxed) != g1 ||
-        w < c.written.load(std::memory_order_relaxed) - cap) {
-      return lost();
-    }
-    return true;
+    return lost();
   }
 
   /// Reads that failed (the reader asked for samples the ring no longer or not yet held).
   [[nodiscard]] std::uint64_t lost_reads() const { return lost_.load(std::memory_order_relaxed); }
 
  private:
+  friend struct SampleHistoryTestAccess;  // tests/outputs: a write between copy and check
   static constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::min();
+  static constexpr auto kB = static_cast<std::int64_t>(kBlock);
+  static constexpr int kMinExp = -127;          // step 2^-141: float32 denormals, exactly
+  static constexpr std::int16_t kNaN = -32768;  // a non-finite sample
   struct Ch {
-    std::size_t cap = 0;
-    std::unique_ptr<float[]> data;
+    std::size_t cap = 0;                 // readable samples, as constructed
+    std::size_t ring = 0;                // encoded ring positions: cap rounded up to whole blocks
+    std::unique_ptr<std::int16_t[]> q;   // ring: q of position p at p % ring
+    std::unique_ptr<std::int8_t[]> exp;  // ring / kBlock: exponent of the block at p % ring
+    std::unique_ptr<float[]> tail;       // kBlock: float32 of position p at p % kBlock
     // Ring positions count every sample ever written (monotonic, so an overwrite is always
     // announced by `written`, across runs too); sample index i of the current run sits at ring
-    // position i + offset, slot (i + offset) % cap.
+    // position i + offset.
     std::atomic<std::int64_t> written{0};    // ring positions written or being written
+    std::atomic<std::int64_t> encoded{0};    // positions below this are in the encoded ring
     std::atomic<std::int64_t> end{0};        // sample index after the newest written sample
     std::atomic<std::int64_t> begin{kNone};  // first sample index of the current run; kNone: none
     std::atomic<std::int64_t> offset{0};     // ring position - sample index, current run
     std::atomic<std::uint64_t> gen{0};       // run seqlock: odd while a new run is set up
   };
-  static std::size_t slot(const Ch& c, std::int64_t position) {
-    return static_cast<std::size_t>(position % static_cast<std::int64_t>(c.cap));
+
+  // Writer: the tail's completed block (ring positions [first, first + kBlock)) into the ring.
+  static void encode(Ch& c, std::int64_t first) {
+    float peak = 0;
+    for (std::size_t k = 0; k < kBlock; ++k) {
+      const float a = std::abs(c.tail[k]);  // the writer's own stores: no atomic needed to read
+      if (std::isfinite(a)) peak = std::max(peak, a);
+    }
+    int e = kMinExp;
+    if (peak > 0) {
+      int k2 = 0;
+      std::frexp(peak, &k2);  // peak = f 2^k2, f in [0.5, 1): 2^(k2-1) <= peak < 2^k2
+      e = std::max(kMinExp, k2 - 1);
+    }
+    const double scale = std::ldexp(1.0, 14 - e);  // double: 2^141 is beyond float32
+    const auto at = static_cast<std::size_t>(first % static_cast<std::int64_t>(c.ring));
+    std::atomic_ref<std::int8_t>(c.exp[at / kBlock])
+        .store(static_cast<std::int8_t>(e), std::memory_order_relaxed);
+    for (std::size_t k = 0; k < kBlock; ++k) {
+      const float x = c.tail[k];
+      std::int16_t q = kNaN;
+      if (std::isfinite(x)) {
+        const double v = std::nearbyint(static_cast<double>(x) * scale);
+        q = static_cast<std::int16_t>(std::clamp(v, -32767.0, 32767.0));
+      }
+      std::atomic_ref<std::int16_t>(c.q[at + k]).store(q, std::memory_order_relaxed);
+    }
   }
+
+  // Reader: encoded ring positions [first, first + n) into out[0..n), block by block.
+  static void decode(const Ch& c, std::int64_t first, std::size_t n, float* out) {
+    const auto ring = static_cast<std::int64_t>(c.ring);
+    std::size_t i = 0;
+    while (i < n) {
+      const auto at = static_cast<std::size_t>((first + static_cast<std::int64_t>(i)) % ring);
+      const std::size_t m = std::min(n - i, kBlock - at % kBlock);
+      const int e =
+          std::atomic_ref<std::int8_t>(c.exp[at / kBlock]).load(std::memory_order_relaxed);
+      const float step = std::ldexp(1.0F, e - 14);
+      for (std::size_t k = 0; k < m; ++k) {
+        const std::int16_t q =
+            std::atomic_ref<std::int16_t>(c.q[at + k]).load(std::memory_order_relaxed);
+        out[i + k] =
+            q == kNaN ? std::numeric_limits<float>::quiet_NaN() : static_cast<float>(q) * step;
+      }
+      i += m;
+    }
+  }
+
   bool lost() const {
     lost_.fetch_add(1, std::memory_order_relaxed);
     return false;
   }
   std::vector<Ch> ch_;
   mutable std::atomic<std::uint64_t> lost_{0};
+  // Tests only: called in read() between the copy and its check, so a test can make the writer
+  // overwrite what a read copied at exactly that point, deterministically, on one thread.
+  void (*after_copy_)(void*) = nullptr;
+  void* after_copy_ctx_ = nullptr;
 };
 
 }  // namespace vibfuse::outputs

@@ -136,11 +136,13 @@ struct PublisherDescriptor {
   /// sizes the shared history to the largest need plus what the publisher's ring may lag.
   std::function<std::size_t(const config::RawNode& settings, const ChannelInfo& channel)>
       history_samples;
-  /// True for a type that needs its blocks' samples only to float32 precision (it stores or
-  /// sends them as float32, like the recorder's WAV files and the stream's frames, or computes
-  /// from float32 copies anyway): when the daemon keeps a shared history, this type's ring then
-  /// holds block headers only and ctx.next fills each block's samples from the history (the
-  /// float32 values, as doubles): 4 KiB less per ring slot, 17 MiB at 64 channels (issue 14).
+  /// True for a type that needs its blocks' samples only to the shared history's precision (it
+  /// stores or sends them as float32, like the recorder's WAV files and the stream's frames, or
+  /// computes from float32 copies anyway): when the daemon keeps a shared history, this type's
+  /// ring then holds block headers only and ctx.next fills each block's samples from the history
+  /// (its 16-bit block floating point values, within 2^-15 (1 + 2^-16) of each 64-sample block's
+  /// peak, history.hpp; as doubles): 4 KiB less per ring slot, 17 MiB at 64 channels (issue 14).
+  /// (Named for the float32 history it was made for.)
   bool float32_samples = false;
 };
 
