@@ -203,9 +203,12 @@ class SampleHistory {
 
   // Writer: the tail's completed block (ring positions [first, first + kBlock)) into the ring.
   static void encode(Ch& c, std::int64_t first) {
+    // Through atomic_ref like every access to the tail: readers' atomic_refs to it may exist.
+    float x[kBlock];
     float peak = 0;
     for (std::size_t k = 0; k < kBlock; ++k) {
-      const float a = std::abs(c.tail[k]);  // the writer's own stores: no atomic needed to read
+      x[k] = std::atomic_ref<float>(c.tail[k]).load(std::memory_order_relaxed);
+      const float a = std::abs(x[k]);
       if (std::isfinite(a)) peak = std::max(peak, a);
     }
     int e = kMinExp;
@@ -219,10 +222,9 @@ class SampleHistory {
     std::atomic_ref<std::int8_t>(c.exp[at / kBlock])
         .store(static_cast<std::int8_t>(e), std::memory_order_relaxed);
     for (std::size_t k = 0; k < kBlock; ++k) {
-      const float x = c.tail[k];
       std::int16_t q = kNaN;
-      if (std::isfinite(x)) {
-        const double v = std::nearbyint(static_cast<double>(x) * scale);
+      if (std::isfinite(x[k])) {
+        const double v = std::nearbyint(static_cast<double>(x[k]) * scale);
         q = static_cast<std::int16_t>(std::clamp(v, -32767.0, 32767.0));
       }
       std::atomic_ref<std::int16_t>(c.q[at + k]).store(q, std::memory_order_relaxed);
