@@ -9,6 +9,7 @@
 #include <string>
 
 #include "joint.hpp"
+#include "low_rate_pairs.hpp"
 #include "vibfuse/fusion/stages.hpp"
 
 namespace vibfuse::fusion {
@@ -108,11 +109,7 @@ Channel::Channel(const ChannelParams& params)
     const WindowShape w = window_shape(params.ratio);
     half_ = w.half;
     quartz_tap_ = w.tap;
-    mask_ = kWindowRing - 1;
-    x1_val_.assign(kWindowRing, 0.0);
-    w_val_.assign(kWindowRing, 0.0);
-    x1_tag_.assign(kWindowRing, std::numeric_limits<std::int64_t>::min());
-    w_tag_.assign(kWindowRing, std::numeric_limits<std::int64_t>::min());
+    pairs_ = std::make_unique<detail::LowRatePairs>(kWindowRing, true, quartz_tap_);
     const DriftParams& d = params.drift;
     if (d.quartz_corner_hz != 0.0) {
       if (!(d.quartz_corner_hz > 0.0) || !(d.quartz_corner_hz < 0.5 * params.fs2_hz)) {
@@ -148,15 +145,10 @@ void Channel::update_low(std::int64_t k1, double x1, double x2_at_rk1) {
     apply_update(k1, x2_at_rk1 - x1);
     return;
   }
-  if (!std::isfinite(x1) || (have_x1_ && k1 <= newest_x1_)) {
+  if (!pairs_->add_quartz(k1, x1)) {
     ++stats_.rejected_samples;
     return;
   }
-  const std::size_t slot = static_cast<std::size_t>(k1) & mask_;
-  x1_val_[slot] = x1;
-  x1_tag_[slot] = k1;
-  newest_x1_ = k1;
-  have_x1_ = true;
   observe_ready();
 }
 
@@ -230,31 +222,11 @@ double Channel::sum_segment(const double* x, std::size_t n) {
 }
 
 void Channel::window_done(std::int64_t k1, double mean) {
-  const std::size_t slot = static_cast<std::size_t>(k1) & mask_;
-  w_val_[slot] = mean;
-  w_tag_[slot] = k1;
-  newest_w_ = k1;
-  have_w_ = true;
+  pairs_->add_observation(k1, mean);
 }
 
 void Channel::observe_ready() {
-  if (!have_x1_ || !have_w_) return;
-  const std::int64_t last = std::min(newest_x1_ - 1, newest_w_);
-  const std::int64_t oldest =
-      std::max(newest_x1_, newest_w_) - static_cast<std::int64_t>(kWindowRing) + 2;
-  next_obs_ = std::max(next_obs_, oldest);
-  const double a = quartz_tap_;
-  for (; next_obs_ <= last; ++next_obs_) {
-    const std::int64_t k = next_obs_;
-    const auto at = [this](std::int64_t j) { return static_cast<std::size_t>(j) & mask_; };
-    if (w_tag_[at(k)] != k || x1_tag_[at(k - 1)] != k - 1 || x1_tag_[at(k)] != k ||
-        x1_tag_[at(k + 1)] != k + 1) {
-      continue;  // a gap in either stream: no observation at this instant
-    }
-    const double quartz =
-        a * x1_val_[at(k - 1)] + (1.0 - 2.0 * a) * x1_val_[at(k)] + a * x1_val_[at(k + 1)];
-    apply_update(k, w_val_[at(k)] - quartz);
-  }
+  pairs_->pair([this](std::int64_t k1, double dx) { apply_update(k1, dx); });
 }
 
 void Channel::apply_update(std::int64_t k1, double dx) {

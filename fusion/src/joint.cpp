@@ -13,7 +13,6 @@ namespace vibfuse::fusion::detail {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::min();
 /// Weight of the newest squared innovation in the exponential RMS window (~100 updates).
 constexpr double kInnovationAlpha = 0.01;
 /// Low-rate samples a late quartz sample can still meet its piezo partner within.
@@ -88,11 +87,7 @@ Joint::Joint(const ChannelParams& p)
   raw_.assign(ring, kNaN);
   filt_.assign(ring, kNaN);
   acc_.assign(ring, 0.0);
-  low_mask_ = kLowRing - 1;
-  x1_val_.assign(kLowRing, 0.0);
-  p_val_.assign(kLowRing, 0.0);
-  x1_tag_.assign(kLowRing, kNone);
-  p_tag_.assign(kLowRing, kNone);
+  low_ = LowRatePairs(kLowRing, !d_.point, d_.quartz_tap);
 }
 
 std::unique_ptr<Stage1> Joint::make_drift() const {
@@ -102,15 +97,10 @@ std::unique_ptr<Stage1> Joint::make_drift() const {
 }
 
 void Joint::update_low(std::int64_t k1, double x1) {
-  if (!std::isfinite(x1) || (have_x1_ && k1 <= newest_x1_)) {
+  if (!low_.add_quartz(k1, x1)) {
     ++stats_.rejected_samples;
     return;
   }
-  const std::size_t slot = static_cast<std::size_t>(k1) & low_mask_;
-  x1_val_[slot] = x1;
-  x1_tag_[slot] = k1;
-  newest_x1_ = k1;
-  have_x1_ = true;
   observe_ready();
 }
 
@@ -129,10 +119,7 @@ void Joint::restart(std::int64_t first_k2) {
     // The index went backwards: a new sample clock. What was pending is lost; the low-rate
     // pairing state belongs to the old clock.
     stats_.lag_lost_samples += static_cast<std::uint64_t>(next_k2_ - next_emit_);
-    std::fill(x1_tag_.begin(), x1_tag_.end(), kNone);
-    std::fill(p_tag_.begin(), p_tag_.end(), kNone);
-    have_x1_ = have_p_ = false;
-    next_obs_ = 0;
+    low_.clear();
     std::fill(acc_.begin(), acc_.end(), 0.0);
     drift_ = make_drift();  // a clock restart, not the per-sample path
   }
@@ -229,35 +216,16 @@ void Joint::observation_point(std::int64_t k, double y) {
     }
     p = sum / static_cast<double>(r_);
   }
-  const std::size_t ls = static_cast<std::size_t>(k1) & low_mask_;
-  p_val_[ls] = p;
-  p_tag_[ls] = k1;
-  newest_p_ = k1;
-  have_p_ = true;
+  low_.add_observation(k1, p);
   observe_ready();
 }
 
 void Joint::observe_ready() {
-  if (!have_x1_ || !have_p_) return;
-  const std::int64_t mq = d_.point ? 0 : 1;  // quartz neighbours the observation needs
-  const std::int64_t last = std::min(newest_x1_ - mq, newest_p_);
-  const std::int64_t oldest =
-      std::max(newest_x1_, newest_p_) - static_cast<std::int64_t>(kLowRing) + 2;
-  next_obs_ = std::max(next_obs_, oldest);
-  const auto at = [this](std::int64_t j) { return static_cast<std::size_t>(j) & low_mask_; };
-  const double a = d_.quartz_tap;
-  for (; next_obs_ <= last; ++next_obs_) {
-    const std::int64_t k = next_obs_;
-    if (p_tag_[at(k)] != k || x1_tag_[at(k)] != k) continue;  // a gap: nothing to observe
-    double q = x1_val_[at(k)];
-    if (!d_.point) {
-      if (x1_tag_[at(k - 1)] != k - 1 || x1_tag_[at(k + 1)] != k + 1) continue;
-      q = a * x1_val_[at(k - 1)] + (1.0 - 2.0 * a) * q + a * x1_val_[at(k + 1)];
-    }
+  low_.pair([this](std::int64_t k, double dx) {
     // Samples that may not see this observation (more than the lag before it) leave first.
     emit_until(r_ * k + d_.t_rel - lag_);
-    apply(k, p_val_[at(k)] - q);
-  }
+    apply(k, dx);
+  });
 }
 
 void Joint::apply(std::int64_t k1, double o) {
@@ -324,7 +292,7 @@ void Joint::smooth(std::int64_t k0, std::int64_t n) {
     x[static_cast<std::size_t>(t)] = raw_[static_cast<std::size_t>(k0 + t) & mask_];
   }
   drift_->correct(k0, x, x);
-  denoiser_->push(k0, x, QuartzView{x1_val_.data(), x1_tag_.data(), low_mask_});
+  denoiser_->push(k0, x, low_.quartz());
   pushed_ = k0 + n;
 }
 
@@ -378,8 +346,7 @@ void Joint::emit_until(std::int64_t end) {
       o[t] -= acc[t];
       acc[t] = 0.0;
     }
-    if (denoiser_)
-      denoiser_->run(next_emit_, o, QuartzView{x1_val_.data(), x1_tag_.data(), low_mask_});
+    if (denoiser_) denoiser_->run(next_emit_, o, low_.quartz());
     next_emit_ += static_cast<std::int64_t>(run);
   }
 }

@@ -22,6 +22,7 @@
 #include <span>
 #include <vector>
 
+#include "low_rate_pairs.hpp"
 #include "vibfuse/fusion/channel.hpp"
 #include "vibfuse/fusion/quartz_aided.hpp"
 #include "vibfuse/fusion/sos.hpp"
@@ -139,12 +140,8 @@ class Joint {
   double var2_ = 0.0, var1_ = 0.0;  ///< the piezo / quartz noise variances in use, unit^2
   std::int64_t prev_k1_ = std::numeric_limits<std::int64_t>::min();
 
-  // Low-rate rings, indexed by k1 & low_mask_, tagged with k1 (gaps and late data).
-  std::size_t low_mask_ = 0;
-  std::vector<double> x1_val_, p_val_;
-  std::vector<std::int64_t> x1_tag_, p_tag_;
-  std::int64_t newest_x1_ = 0, newest_p_ = 0, next_obs_ = 0;
-  bool have_x1_ = false, have_p_ = false;
+  // The quartz samples and the piezo's observations by k1, and their pairing (gaps, late data).
+  LowRatePairs low_;
 };
 
 }  // namespace vibfuse::fusion::detail

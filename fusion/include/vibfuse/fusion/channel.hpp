@@ -161,7 +161,8 @@ class Stage1;
 class Stage2;
 namespace detail {
 class Joint;
-}
+class LowRatePairs;
+}  // namespace detail
 
 /// Runs stage 1 and stage 2 for one high-rate/low-rate pair. Not thread-safe: one owner thread.
 /// Construction validates every parameter and throws std::invalid_argument with a clear message.
@@ -220,8 +221,8 @@ class Channel {
   std::unique_ptr<Stage2> stage2_;
   ChannelStats stats_;
 
-  // Window observation (DriftObservation::window). Rings indexed by k1 & mask_, tagged with k1
-  // so that stale or missing entries (gaps) are recognised; sized once at construction.
+  // Window observation (DriftObservation::window): the high-rate samples summed into window
+  // means here, paired with the quartz by pairs_ (sized once at construction).
   bool windowed_ = false;
   std::int64_t half_ = 0;     ///< window half-width h, high-rate samples
   double quartz_tap_ = 0.0;   ///< a of the quartz filter [a, 1 - 2a, a]
@@ -229,19 +230,14 @@ class Channel {
   std::int64_t acc_pos_ = 0;  ///< position of the next sample in it, 0..r-1
   /// Index the next process() block must start at to continue the open window.
   std::int64_t next_k2_ = std::numeric_limits<std::int64_t>::min();
-  double acc_sum_ = 0.0;        ///< weighted sum so far, unit
-  bool acc_valid_ = false;      ///< the window was summed from its first sample
-  std::int64_t newest_x1_ = 0;  ///< newest quartz index received
-  std::int64_t newest_w_ = 0;   ///< newest completed window
-  std::int64_t next_obs_ = 0;   ///< next k1 to try to observe
-  bool have_x1_ = false, have_w_ = false;
+  double acc_sum_ = 0.0;    ///< weighted sum so far, unit
+  bool acc_valid_ = false;  ///< the window was summed from its first sample
+  /// The quartz samples and the completed window means by k1, and their pairing (gaps).
+  std::unique_ptr<detail::LowRatePairs> pairs_;
   // The quartz response model (DriftParams::quartz_corner_hz): a Butterworth cascade at fs2,
   // started at its steady state after every gap; empty when the quartz is taken as flat.
   SosCascade quartz_lp_;
   bool quartz_primed_ = false;
-  std::size_t mask_ = 0;
-  std::vector<double> x1_val_, w_val_;
-  std::vector<std::int64_t> x1_tag_, w_tag_;
 };
 
 }  // namespace vibfuse::fusion
