@@ -7,9 +7,9 @@
 // Storage: 16-bit block floating point (BFP), ~2.02 bytes a sample instead of float32's 4 (3 s of
 // 64 channels at 51.2 kHz: 19.9 MiB instead of 39.3). The ring is cut into blocks of kBlock = 64
 // ring positions (aligned to the monotonic ring position, so runs and gaps do not matter). A
-// complete block is stored as one int8 exponent e and 64 int16 q = round(x * 2^(14-e)): with
-// peak = the largest |x| of the block's finite samples, e = max(-127, floor(log2 peak)), so that
-// peak * 2^(14-e) < 2^15; q is clamped to +-32767 and read back as q * 2^(e-14), exactly in
+// complete block is stored (bfp.hpp) as one int8 exponent e and 64 int16 q = round(x * 2^(14-e)):
+// with peak = the largest |x| of the block's finite samples, e = max(-127, floor(log2 peak)), so
+// that peak * 2^(14-e) < 2^15; q is clamped to +-32767 and read back as q * 2^(e-14), exactly in
 // float32. Read back, every finite sample x (x the float32 of the written double) is within
 //     |x' - x| <= max(peak / 32767.5, 2^-142)
 // of its value: half a step (2^(e-15) <= peak * 2^-15) where no clamp applies, under one step
@@ -46,6 +46,8 @@
 #include <memory>
 #include <vector>
 
+#include "vibfuse/outputs/bfp.hpp"
+
 namespace vibfuse::outputs {
 
 /// Last `capacity` fused samples (m/s^2, 16-bit block floating point, error bound above) of each
@@ -55,7 +57,7 @@ namespace vibfuse::outputs {
 class SampleHistory {
  public:
   /// Ring positions per BFP block (one exponent each): 1.25 ms at 51.2 kHz.
-  static constexpr std::size_t kBlock = 64;
+  static constexpr std::size_t kBlock = bfp::kBlock;
 
   /// One capacity (samples) per channel, indexed by ChannelInfo::id; 0 keeps nothing for it.
   explicit SampleHistory(const std::vector<std::size_t>& capacity_samples)
@@ -182,8 +184,6 @@ class SampleHistory {
   friend struct SampleHistoryTestAccess;  // tests/outputs: a write between copy and check
   static constexpr std::int64_t kNone = std::numeric_limits<std::int64_t>::min();
   static constexpr auto kB = static_cast<std::int64_t>(kBlock);
-  static constexpr int kMinExp = -127;          // step 2^-141: float32 denormals, exactly
-  static constexpr std::int16_t kNaN = -32768;  // a non-finite sample
   struct Ch {
     std::size_t cap = 0;                 // readable samples, as constructed
     std::size_t ring = 0;                // encoded ring positions: cap rounded up to whole blocks
@@ -205,29 +205,15 @@ class SampleHistory {
   static void encode(Ch& c, std::int64_t first) {
     // Through atomic_ref like every access to the tail: readers' atomic_refs to it may exist.
     float x[kBlock];
-    float peak = 0;
     for (std::size_t k = 0; k < kBlock; ++k) {
       x[k] = std::atomic_ref<float>(c.tail[k]).load(std::memory_order_relaxed);
-      const float a = std::abs(x[k]);
-      if (std::isfinite(a)) peak = std::max(peak, a);
     }
-    int e = kMinExp;
-    if (peak > 0) {
-      int k2 = 0;
-      std::frexp(peak, &k2);  // peak = f 2^k2, f in [0.5, 1): 2^(k2-1) <= peak < 2^k2
-      e = std::max(kMinExp, k2 - 1);
-    }
-    const double scale = std::ldexp(1.0, 14 - e);  // double: 2^141 is beyond float32
+    std::int16_t q[kBlock];
+    const std::int8_t e = bfp::encode(x, q);
     const auto at = static_cast<std::size_t>(first % static_cast<std::int64_t>(c.ring));
-    std::atomic_ref<std::int8_t>(c.exp[at / kBlock])
-        .store(static_cast<std::int8_t>(e), std::memory_order_relaxed);
+    std::atomic_ref<std::int8_t>(c.exp[at / kBlock]).store(e, std::memory_order_relaxed);
     for (std::size_t k = 0; k < kBlock; ++k) {
-      std::int16_t q = kNaN;
-      if (std::isfinite(x[k])) {
-        const double v = std::nearbyint(static_cast<double>(x[k]) * scale);
-        q = static_cast<std::int16_t>(std::clamp(v, -32767.0, 32767.0));
-      }
-      std::atomic_ref<std::int16_t>(c.q[at + k]).store(q, std::memory_order_relaxed);
+      std::atomic_ref<std::int16_t>(c.q[at + k]).store(q[k], std::memory_order_relaxed);
     }
   }
 
@@ -240,12 +226,10 @@ class SampleHistory {
       const std::size_t m = std::min(n - i, kBlock - at % kBlock);
       const int e =
           std::atomic_ref<std::int8_t>(c.exp[at / kBlock]).load(std::memory_order_relaxed);
-      const float step = std::ldexp(1.0F, e - 14);
+      const float step = bfp::step(e);
       for (std::size_t k = 0; k < m; ++k) {
-        const std::int16_t q =
-            std::atomic_ref<std::int16_t>(c.q[at + k]).load(std::memory_order_relaxed);
-        out[i + k] =
-            q == kNaN ? std::numeric_limits<float>::quiet_NaN() : static_cast<float>(q) * step;
+        out[i + k] = bfp::decode(
+            std::atomic_ref<std::int16_t>(c.q[at + k]).load(std::memory_order_relaxed), step);
       }
       i += m;
     }
