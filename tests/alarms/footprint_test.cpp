@@ -1,9 +1,10 @@
 // The monitoring publisher's memory per channel (issue 14): the global operator new is replaced
 // by one that keeps the live heap bytes, and the publisher is set up with 1 and with 9 channels
 // of 51.2 kHz (envelope analysis on, metrics registered); what the 8 extra channels hold, each,
-// must stay within the budget. A channel's own state is its two float32 sample rings (1 s short
-// window, 60 s of the decimated displacement signal): ~400 KiB; FFT plans, work buffers and
-// tables are shared (indicators::Workspace). Before the workspace it was 5.6 MiB.
+// must stay within the budget. A channel's own state is its two sample rings (1 s short window in
+// float32, 60 s of the decimated displacement signal in 16-bit block floating point): ~320 KiB;
+// FFT plans, work buffers and tables are shared (indicators::Workspace). Before the workspace it
+// was 5.6 MiB; with a float32 displacement ring 421 630 bytes.
 #include <gtest/gtest.h>
 #include <prometheus/registry.h>
 
@@ -21,7 +22,8 @@ namespace vibfuse::alarms {
 namespace {
 
 constexpr double kFs = 51200.0;
-constexpr std::int64_t kBudgetPerChannel = 512 * 1024;  // bytes at 51.2 kHz
+// Bytes at 51.2 kHz. Measured 326 798 (branch disp, 2026-12-25): the budget leaves ~10 %.
+constexpr std::int64_t kBudgetPerChannel = 352 * 1024;
 
 // Heap bytes the publisher holds after its setup with `channels` channels of kFs (run() with the
 // stop already requested: setup, then straight out; the monitors stay with the publisher).
@@ -57,9 +59,9 @@ TEST(MonitoringFootprint, PerChannelAllocationAtSetupStaysWithinBudget) {
   const std::int64_t per_channel = (nine - one) / 8;
   RecordProperty("bytes_per_channel", std::to_string(per_channel));
   RecordProperty("bytes_first_channel", std::to_string(one));
-  // Lower bound: the two rings themselves (51 200 + 48 000 float32) are per channel; a figure
-  // below them would mean the measurement missed the monitors.
-  EXPECT_GE(per_channel, (51200 + 48000) * 4);
+  // Lower bound: the two rings themselves (51 200 float32, 48 000 int16) are per channel; a
+  // figure below them would mean the measurement missed the monitors.
+  EXPECT_GE(per_channel, 51200 * 4 + 48000 * 2);
   EXPECT_LE(per_channel, kBudgetPerChannel)
       << "each channel's monitor holds " << per_channel / 1024 << " KiB at 51.2 kHz (budget "
       << kBudgetPerChannel / 1024 << " KiB)";

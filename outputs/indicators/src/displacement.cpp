@@ -63,7 +63,9 @@ DisplacementPath::DisplacementPath(const IndicatorSettings& cfg, double fs_hz, d
       next_fast_fft_size(static_cast<std::size_t>(std::lround(cfg.displacement_window_s * fs_d_)));
   hop_d_ = std::max<std::size_t>(
       1, static_cast<std::size_t>(std::lround(cfg.displacement_period_s * fs_d_)));
-  ring_.assign(nd_, 0.0F);
+  blocks_ = nd_ / kBlock + 1;
+  q_.assign(blocks_ * kBlock, 0);
+  exp_.assign(blocks_, 0);
   Workspace::Impl::grow(ws_.frame, nd_);
   Workspace::Impl::grow(ws_.dspec, nd_ / 2 + 1);
   // Tukey window with cosine tapers on the outer sixths: they stop the circular wrap-around of
@@ -140,9 +142,13 @@ std::uint32_t DisplacementPath::push_decimated(double y, double& value_um, Engin
     ref_ = y;
     ref_set_ = true;
   }
-  ring_[pos_] = static_cast<float>(y - ref_);
-  pos_ = pos_ + 1 == nd_ ? 0 : pos_ + 1;
+  const auto at = static_cast<std::size_t>(total_ % kBlock);
+  tail_[at] = static_cast<float>(y - ref_);
   ++total_;
+  if (at + 1 == kBlock) {
+    const auto b = static_cast<std::size_t>((total_ / kBlock - 1) % blocks_);
+    exp_[b] = outputs::bfp::encode(tail_.data(), &q_[b * kBlock]);
+  }
   if (--to_window_ > 0) return 0;
   to_window_ = hop_d_;
   if (last_bad_ != 0 && total_ - last_bad_ < nd_) {
@@ -188,22 +194,40 @@ std::uint32_t DisplacementPath::push(const double* x, std::size_t m, bool any_ba
   return windows;
 }
 
+// Decodes the window into the frame, oldest first. Before the first nd_ samples (the
+// constructor's warm-up) the missing ones read as 0; no real window is computed before then.
 void DisplacementPath::compute(double& value_um) {
-  const float* seg_p[2] = {ring_.data() + pos_, ring_.data()};
-  const std::size_t seg_n[2] = {nd_ - pos_, pos_};
-  double sum = 0;
-  for (std::size_t g = 0; g < 2; ++g) {
-    for (std::size_t i = 0; i < seg_n[g]; ++i) sum += static_cast<double>(seg_p[g][i]);
-  }
-  const double mean = sum / static_cast<double>(nd_);
   double* dlin = ws_.frame.data();
-  const double* w = tukey_->data();
-  std::size_t at = 0;
-  for (std::size_t g = 0; g < 2; ++g) {
-    for (std::size_t i = 0; i < seg_n[g]; ++i, ++at) {
-      dlin[at] = (static_cast<double>(seg_p[g][i]) - mean) * w[at];
-    }
+  const std::uint64_t encoded = total_ / kBlock * kBlock;  // samples before this are in q_
+  std::size_t i = 0;
+  if (total_ < nd_) {
+    i = nd_ - static_cast<std::size_t>(total_);
+    std::fill(dlin, dlin + i, 0.0);
   }
+  while (i < nd_) {
+    const std::uint64_t p = total_ - nd_ + i;
+    const auto k = static_cast<std::size_t>(p % kBlock);
+    const std::size_t m = std::min(nd_ - i, kBlock - k);  // within one block
+    if (p >= encoded) {
+      for (std::size_t j = 0; j < m; ++j) dlin[i + j] = tail_[k + j];
+    } else {
+      const auto b = static_cast<std::size_t>((p / kBlock) % blocks_);
+      const float step = outputs::bfp::step(exp_[b]);
+      const std::int16_t* q = &q_[b * kBlock + k];
+      for (std::size_t j = 0; j < m; ++j) dlin[i + j] = outputs::bfp::decode(q[j], step);
+    }
+    i += m;
+  }
+  compute_frame(value_um);
+}
+
+void DisplacementPath::compute_frame(double& value_um) {
+  double* dlin = ws_.frame.data();
+  double sum = 0;
+  for (std::size_t i = 0; i < nd_; ++i) sum += dlin[i];
+  const double mean = sum / static_cast<double>(nd_);
+  const double* w = tukey_->data();
+  for (std::size_t i = 0; i < nd_; ++i) dlin[i] = (dlin[i] - mean) * w[i];
   Complex* dspec = ws_.dspec.data();
   const double* g = gain_->data();
   ws_.fft.fwd(dspec, dlin, static_cast<Eigen::Index>(nd_));
