@@ -48,12 +48,13 @@ inline std::int8_t encode(const float* x, std::int16_t* q) {
 }
 
 /// The value of one code step of a block of exponent e (exact in float32).
-inline float step(int e) { return std::ldexp(1.0F, e - 14); }
+inline float step(int e) {
+  return std::ldexp(1.0F, e - 14);
+}
 
 /// The sample of code q in a block whose step() is `step_value`.
 inline float decode(std::int16_t q, float step_value) {
-  return q == kNaN ? std::numeric_limits<float>::quiet_NaN()
-                   : static_cast<float>(q) * step_value;
+  return q == kNaN ? std::numeric_limits<float>::quiet_NaN() : static_cast<float>(q) * step_value;
 }
 
 }  // namespace vibfuse::outputs::bfp
