@@ -144,7 +144,7 @@ inline void declare_series(metrics::SeriesTable& t, const PublisherHost& h) {
   t.counter("vibfuse_publisher_errors_total", "Recoverable publisher errors.", {},
             [&h] { return static_cast<double>(h.errors()); });
   t.gauge("vibfuse_publisher_queue_fill_ratio", "Fill of the publisher's ring (0..1).", {},
-          [&h] { return static_cast<double>(h.ring().fill()); });
+          [&h] { return h.ring().fill_ratio(); });
 }
 
 }  // namespace vibfuse::daemon

@@ -102,5 +102,27 @@ TEST(FusedRing, WithoutAHistoryTheRingKeepsWholeBlocks) {
   for (std::uint32_t i = 0; i < b.count; ++i) ASSERT_EQ(got->samples[i], b.samples[i]);  // double
 }
 
+// vibfuse_publisher_queue_fill_ratio is this ratio: 0 empty, 1 when the next push is dropped.
+void expect_fill_ratio_from_zero_to_one(outputs::SampleHistory& h, FusedRing& ring) {
+  EXPECT_EQ(ring.fill_ratio(), 0.0);
+  std::int64_t first = 0;
+  for (int i = 0; i < 2; ++i, first += 64) fuse(h, ring, block(0, first, 64));
+  EXPECT_DOUBLE_EQ(ring.fill_ratio(), 0.5);
+  for (int i = 0; i < 2; ++i, first += 64) fuse(h, ring, block(0, first, 64));
+  EXPECT_DOUBLE_EQ(ring.fill_ratio(), 1.0);
+  EXPECT_EQ(ring.dropped(), 0U);
+  fuse(h, ring, block(0, first, 64));
+  EXPECT_EQ(ring.dropped(), 1U);  // full at a ratio of 1
+  EXPECT_DOUBLE_EQ(ring.fill_ratio(), 1.0);
+}
+
+TEST(FusedRing, FillRatioGoesFromZeroToOneAsTheRingFills) {
+  outputs::SampleHistory h({4096});
+  FusedRing whole(4);
+  expect_fill_ratio_from_zero_to_one(h, whole);
+  FusedRing headers(4, &h);
+  expect_fill_ratio_from_zero_to_one(h, headers);
+}
+
 }  // namespace
 }  // namespace vibfuse::daemon

@@ -105,7 +105,7 @@ struct EngineChannel {
 class FusedRing {
  public:
   explicit FusedRing(std::size_t capacity, const outputs::SampleHistory* samples_from = nullptr)
-      : history_(samples_from) {
+      : history_(samples_from), capacity_(capacity) {
     if (history_ != nullptr) {
       headers_ = std::make_unique<boost::lockfree::spsc_queue<outputs::FusedBlockHeader>>(capacity);
       out_ = std::make_unique<outputs::FusedBlock>();
@@ -147,6 +147,10 @@ class FusedRing {
   [[nodiscard]] std::size_t fill() const {
     return headers_ ? headers_->read_available() : blocks_->read_available();
   }
+  /// fill() over the capacity, 0..1 (the metric vibfuse_publisher_queue_fill_ratio).
+  [[nodiscard]] double fill_ratio() const {
+    return static_cast<double>(fill()) / static_cast<double>(std::max<std::size_t>(1, capacity_));
+  }
   /// True when the ring keeps headers only (samples from the shared history).
   [[nodiscard]] bool headers_only() const { return headers_ != nullptr; }
   [[nodiscard]] std::uint64_t pushed() const { return pushed_.load(std::memory_order_relaxed); }
@@ -154,6 +158,7 @@ class FusedRing {
 
  private:
   const outputs::SampleHistory* history_;  // null: the ring keeps whole blocks
+  std::size_t capacity_;                   // blocks
   std::unique_ptr<boost::lockfree::spsc_queue<outputs::FusedBlock>> blocks_;
   std::unique_ptr<boost::lockfree::spsc_queue<outputs::FusedBlockHeader>> headers_;
   // Consumer-only: the block handed out last (header mode) and the history's float32 copy.
