@@ -113,7 +113,7 @@ TEST(SampleHistoryBfp, ZerosComeBackExactly) {
 }
 
 TEST(SampleHistoryBfp, DenormalAndHugeBlocksAreBoundedToo) {
-  const double tiny = std::numeric_limits<float>::denorm_min();  // 2^-149
+  const double tiny = static_cast<double>(std::numeric_limits<float>::denorm_min());  // 2^-149
   std::vector<double> x(4 * kB);
   for (std::size_t k = 0; k < kB; ++k) {
     x[k] = tiny * static_cast<double>(k * 1000);                     // denormals, up to ~9e-41

@@ -209,12 +209,14 @@ void DisplacementPath::compute(double& value_um) {
     const auto k = static_cast<std::size_t>(p % kBlock);
     const std::size_t m = std::min(nd_ - i, kBlock - k);  // within one block
     if (p >= encoded) {
-      for (std::size_t j = 0; j < m; ++j) dlin[i + j] = tail_[k + j];
+      for (std::size_t j = 0; j < m; ++j) dlin[i + j] = static_cast<double>(tail_[k + j]);
     } else {
       const auto b = static_cast<std::size_t>((p / kBlock) % blocks_);
       const float step = outputs::bfp::step(exp_[b]);
       const std::int16_t* q = &q_[b * kBlock + k];
-      for (std::size_t j = 0; j < m; ++j) dlin[i + j] = outputs::bfp::decode(q[j], step);
+      for (std::size_t j = 0; j < m; ++j) {
+        dlin[i + j] = static_cast<double>(outputs::bfp::decode(q[j], step));
+      }
     }
     i += m;
   }
