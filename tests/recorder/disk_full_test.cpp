@@ -2,6 +2,8 @@
 // seam over the real system calls: files are real (read back with sox), only the capacity is
 // simulated, since a tmpfs or loop device needs root. One test uses the kernel's own limit
 // (RLIMIT_FSIZE with SIGXFSZ ignored) to prove the POSIX path the same way.
+// Over 400 lines: one test per full-disk behaviour (WAV, capture, sidecar, retention, ENOSPC
+// backoff), all on the same SmallDisk seam and capture helpers.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <prometheus/registry.h>
